@@ -1,0 +1,134 @@
+cmake_minimum_required(VERSION 3.20)
+project(lodgraph VERSION 0.1.0 LANGUAGES CXX C)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+
+option(LODGRAPH_BUILD_TESTS "Build the test suite" ON)
+option(LODGRAPH_BUILD_BENCH "Build the Google Benchmark harness (tests/bench)" ON)
+option(LODGRAPH_SANITIZE "Build with ASan + UBSan" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+if(LODGRAPH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+
+# --- Dependencies (Debian 12 packages). Quirks documented in README. -----------------------------
+# TBB (CONFIG) must be found before OpenVDB's FindOpenVDB.cmake.
+find_package(TBB CONFIG REQUIRED)
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(Boost REQUIRED COMPONENTS iostreams)
+find_package(OpenVDB REQUIRED)
+find_package(OpenMesh REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+find_package(TinyGLTF CONFIG QUIET)
+
+# OIIO's exported targets list a non-existent /usr/include/opencv4 include dir: filter it out.
+foreach(_t OpenImageIO::OpenImageIO OpenImageIO::OpenImageIO_Util)
+  if(TARGET ${_t})
+    get_target_property(_inc ${_t} INTERFACE_INCLUDE_DIRECTORIES)
+    if(_inc)
+      list(FILTER _inc EXCLUDE REGEX "opencv4")
+      set_target_properties(${_t} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_inc}")
+    endif()
+  endif()
+endforeach()
+
+set(LODGRAPH_PLUGIN_ABI 1)
+
+# --- graph/: the engine and the shared data types (never depends on nodes/) ---------------------
+file(GLOB LODGRAPH_GRAPH_SOURCES CONFIGURE_DEPENDS graph/src/*.cpp)
+add_library(lodgraph_graph SHARED ${LODGRAPH_GRAPH_SOURCES})
+target_include_directories(lodgraph_graph PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/graph/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(lodgraph_graph PUBLIC LODGRAPH_PLUGIN_ABI=${LODGRAPH_PLUGIN_ABI}
+  PRIVATE LODGRAPH_VERSION_STRING="${PROJECT_VERSION}")
+target_link_libraries(lodgraph_graph
+  PUBLIC nlohmann_json::nlohmann_json TBB::tbb OpenMeshCore OpenVDB::openvdb
+  PRIVATE PkgConfig::XXHASH ${CMAKE_DL_LIBS})
+set_target_properties(lodgraph_graph PROPERTIES OUTPUT_NAME lodgraph_graph VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR})
+
+# --- nodes/: the stages. One header + one source per node; helpers beside them. -----------------
+file(GLOB_RECURSE LODGRAPH_NODE_SOURCES CONFIGURE_DEPENDS nodes/*.cpp)
+add_library(lodgraph_nodes SHARED ${LODGRAPH_NODE_SOURCES})
+target_include_directories(lodgraph_nodes PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/nodes>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lodgraph/nodes>)
+target_link_libraries(lodgraph_nodes
+  PUBLIC lodgraph_graph
+  PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH)
+if(TARGET tinygltf::tinygltf)
+  target_link_libraries(lodgraph_nodes PRIVATE tinygltf::tinygltf)
+endif()
+set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+
+add_library(lodgraph INTERFACE)
+target_link_libraries(lodgraph INTERFACE lodgraph_graph lodgraph_nodes)
+add_library(lodgraph::lodgraph ALIAS lodgraph)
+
+# --- cli/: the lodgraph executable -----------------------------------------------------------
+file(GLOB LODGRAPH_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp)
+add_executable(lodgraph_cli ${LODGRAPH_CLI_SOURCES})
+set_target_properties(lodgraph_cli PROPERTIES OUTPUT_NAME lodgraph
+  INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+target_link_libraries(lodgraph_cli PRIVATE lodgraph CLI11::CLI11)
+target_compile_definitions(lodgraph_cli PRIVATE
+  LODGRAPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+# --- examples/plugins: a real plugin node library --------------------------------------------
+file(GLOB LODGRAPH_PLUGIN_DIRS LIST_DIRECTORIES true CONFIGURE_DEPENDS examples/plugins/*)
+foreach(_dir ${LODGRAPH_PLUGIN_DIRS})
+  if(IS_DIRECTORY ${_dir})
+    get_filename_component(_name ${_dir} NAME)
+    file(GLOB _srcs CONFIGURE_DEPENDS ${_dir}/*.cpp)
+    add_library(lodgraph_plugin_${_name} MODULE ${_srcs})
+    target_link_libraries(lodgraph_plugin_${_name} PRIVATE lodgraph)
+    set_target_properties(lodgraph_plugin_${_name} PROPERTIES PREFIX "" OUTPUT_NAME ${_name}
+      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
+  endif()
+endforeach()
+
+# --- install + exported package: find_package(lodgraph) -> lodgraph::lodgraph --------------------
+install(TARGETS lodgraph_graph lodgraph_nodes lodgraph EXPORT lodgraphTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS lodgraph_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY graph/include/lodgraph DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY nodes/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/lodgraph/nodes
+  FILES_MATCHING PATTERN "*.hpp")
+install(DIRECTORY schemas/ DESTINATION ${CMAKE_INSTALL_DATADIR}/lodgraph/schemas)
+install(EXPORT lodgraphTargets NAMESPACE lodgraph:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lodgraph)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(graph/cmake/lodgraphConfig.cmake.in
+  ${CMAKE_BINARY_DIR}/lodgraphConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lodgraph)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/lodgraphConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/lodgraphConfig.cmake ${CMAKE_BINARY_DIR}/lodgraphConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lodgraph)
+
+# --- tests -------------------------------------------------------------------------------------
+if(LODGRAPH_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,18 @@
+// Umbrella header for users linking lodgraph::lodgraph.
+#pragma once
+#include "lodgraph/cache.hpp"
+#include "lodgraph/data/facedata.hpp"
+#include "lodgraph/data/files.hpp"
+#include "lodgraph/data/image.hpp"
+#include "lodgraph/data/mesh.hpp"
+#include "lodgraph/data/table.hpp"
+#include "lodgraph/data/volume.hpp"
+#include "lodgraph/engine.hpp"
+#include "lodgraph/graph.hpp"
+#include "lodgraph/node.hpp"
+#include "lodgraph/plugin.hpp"
+#include "lodgraph/schema.hpp"
+
+namespace lodgraph {
+const char* versionString();
+}

@@ -1,0 +1,85 @@
+#include "lodgraph/hash.hpp"
+
+#include <cstdio>
+#include <stdexcept>
+
+#define XXH_INLINE_ALL
+#include <xxhash.h>
+
+#include "lodgraph/error.hpp"
+
+namespace lodgraph {
+
+std::string Hash128::hex() const {
+  char buf[33];
+  std::snprintf(buf, sizeof buf, "%016llx%016llx", (unsigned long long)hi, (unsigned long long)lo);
+  return buf;
+}
+
+Hash128 Hash128::fromHex(std::string_view s) {
+  if (s.size() != 32) throw std::invalid_argument("hash must be 32 hex digits");
+  auto part = [&](std::string_view p) {
+    uint64_t v = 0;
+    for (char c : p) {
+      int d = (c >= '0' && c <= '9') ? c - '0' : (c >= 'a' && c <= 'f') ? c - 'a' + 10 : -1;
+      if (d < 0) throw std::invalid_argument("hash must be 32 hex digits");
+      v = v * 16 + d;
+    }
+    return v;
+  };
+  return {part(s.substr(16)), part(s.substr(0, 16))};
+}
+
+struct Hasher::State {
+  XXH3_state_t st;
+};
+
+Hasher::Hasher() : s_(std::make_unique<State>()) { XXH3_128bits_reset(&s_->st); }
+Hasher::~Hasher() = default;
+
+Hasher& Hasher::addRaw(const void* data, size_t n) {
+  XXH3_128bits_update(&s_->st, data, n);
+  return *this;
+}
+Hasher& Hasher::add(std::string_view bytes) {
+  uint64_t n = bytes.size();
+  addRaw(&n, sizeof n);
+  return addRaw(bytes.data(), bytes.size());
+}
+Hasher& Hasher::add(uint64_t v) { return addRaw(&v, sizeof v); }
+Hasher& Hasher::add(double v) {
+  if (v == 0) v = 0;  // fold -0 into +0
+  return addRaw(&v, sizeof v);
+}
+Hasher& Hasher::add(const Hash128& h) {
+  add(h.lo);
+  return add(h.hi);
+}
+Hash128 Hasher::digest() const {
+  XXH128_hash_t h = XXH3_128bits_digest(&s_->st);
+  return {h.low64, h.high64};
+}
+
+Hash128 hashBytes(std::string_view bytes) {
+  XXH128_hash_t h = XXH3_128bits(bytes.data(), bytes.size());
+  return {h.low64, h.high64};
+}
+
+uint64_t hash64(std::string_view bytes) { return XXH3_64bits(bytes.data(), bytes.size()); }
+
+Hash128 hashFile(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError("cannot read file", path);
+  XXH3_state_t st;
+  XXH3_128bits_reset(&st);
+  std::vector<char> buf(1 << 20);
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) XXH3_128bits_update(&st, buf.data(), n);
+  bool err = std::ferror(f);
+  std::fclose(f);
+  if (err) throw InputError("read error", path);
+  XXH128_hash_t h = XXH3_128bits_digest(&st);
+  return {h.low64, h.high64};
+}
+
+}  // namespace lodgraph
