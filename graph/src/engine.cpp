@@ -342,7 +342,7 @@ struct Engine::Impl {
       if (!cache.persistent())
         for (auto& [p, h] : s.outHash)
           if (auto v = cache.get(h)) s.pinned[p] = *v;
-      cache.putRecord(identity(i), s.keyParts);
+      // The "why recomputed" record is only written when a node computes: a hit costs no writes.
     } else {
       computeNode(i, "");
     }

@@ -132,7 +132,7 @@ TEST(Cli, TwoConcurrentRunsShareOneCacheDir) {
   }
   // No temp files left behind and every entry is readable: a third run is fully cached.
   for (auto& e : fs::recursive_directory_iterator(t / "c")) EXPECT_EQ(e.path().filename().string().rfind(".tmp", 0), std::string::npos);
-  auto r = cli("run " + (t / "g.json") + " --cache " + (t / "c") + " --set delay=302 --set out=" + (t / "oc") + " --log-json " + (t / "l.json"), t.str());
+  auto r = cli("run " + (t / "g.json") + " --cache " + (t / "c") + " --set delay=302 --set out=" + (t / "oa2") + " --log-json " + (t / "l.json"), t.str());
   EXPECT_EQ(r.code, 0);
   auto log = nlohmann::json::parse(slurp(t / "l.json"));
   EXPECT_EQ(log["computed"], 0) << r.err;
@@ -154,9 +154,14 @@ TEST(Cli, PluginLoadsAndMismatchedAbiIsRefused) {
   EXPECT_NE(slurp(t / "n.txt").find("TransformMesh"), std::string::npos);
   // A graph using the plugin node runs (examples/plugins/transform.graph.json).
   std::string ex = std::string(LODGRAPH_SOURCE_DIR) + "/examples/plugins/transform.graph.json";
-  r = cli("--plugin " + plugin + " run " + ex + " --no-cache --set out=" + (t / "po"), t.str(), true);
-  EXPECT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(slurp(t / "po/area.txt").find("\"value\":"), std::string::npos);
+  r = cli("--plugin " + plugin + " run " + ex + " --no-cache --set out=" + (t / "po"), t.str(), false);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto info = nlohmann::json::parse(slurp(t / "po/info.json"));
+  // A 100 cm cube scaled to metres: area 6 m^2, rotated 90 degrees about Z then lifted by 1.
+  EXPECT_NEAR(info["area"].get<double>(), 6.0, 1e-9);
+  EXPECT_NEAR(info["bounds_min"][0].get<double>(), -1.0, 1e-9);
+  EXPECT_NEAR(info["bounds_max"][1].get<double>(), 1.0, 1e-9);
+  EXPECT_NEAR(info["bounds_min"][2].get<double>(), 1.0, 1e-9);
   // ABI mismatch.
   r = cli("--plugin " + std::string(LODGRAPH_TEST_PLUGIN_DIR) + "/bad_abi.so nodes", t.str(), false);
   EXPECT_EQ(r.code, 2);
