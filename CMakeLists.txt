@@ -39,7 +39,6 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
-find_package(TinyGLTF CONFIG QUIET)
 
 # OIIO's exported targets list a non-existent /usr/include/opencv4 include dir: filter it out.
 foreach(_t OpenImageIO::OpenImageIO OpenImageIO::OpenImageIO_Util)
@@ -77,9 +76,7 @@ target_include_directories(lodgraph_nodes PUBLIC
 target_link_libraries(lodgraph_nodes
   PUBLIC lodgraph_graph
   PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH)
-if(TARGET tinygltf::tinygltf)
-  target_link_libraries(lodgraph_nodes PRIVATE tinygltf::tinygltf)
-endif()
+# tinygltf (libtinygltf-dev) is used header-only: nodes/io/gltf_reader.cpp compiles its implementation.
 set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
 add_library(lodgraph INTERFACE)

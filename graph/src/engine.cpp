@@ -208,7 +208,7 @@ struct Engine::Impl {
     }
     parts["external"] = Json::object();
     for (auto& p : n.type->params)
-      if (p.type == ParamType::File && n.params.contains(p.name)) {
+      if (p.type == ParamType::File && n.params.contains(p.name) && !n.params[p.name].get<std::string>().empty()) {
         std::string path = n.params[p.name].get<std::string>();
         parts["external"]["file " + path] = fileHash(path).hex();
       }

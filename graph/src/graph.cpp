@@ -129,7 +129,11 @@ Json checkParam(const ParamSpec& spec, const Json& v, std::string& error) {
     case ParamType::File:
     case ParamType::Path:
       if (!v.is_string()) { error = std::string("expected a ") + toString(spec.type) + " string, got " + typeName(v); return {}; }
-      if (spec.type != ParamType::String && v.get<std::string>().empty()) { error = "expected a non-empty path"; return {}; }
+      // An empty path means "unset"; allowed only where the param's default is empty (optional files).
+      if (spec.type != ParamType::String && v.get<std::string>().empty() && spec.defaultValue != Json("")) {
+        error = "expected a non-empty path";
+        return {};
+      }
       return v;
     case ParamType::Enum: {
       if (!v.is_string() || std::find(spec.enumValues.begin(), spec.enumValues.end(), v.get<std::string>()) == spec.enumValues.end()) {
@@ -427,7 +431,8 @@ Graph parseGraph(const std::string& text, const std::string& file, const std::ma
       }
       // File params must exist before anything runs.
       for (auto& spec : type->params)
-        if (spec.type == ParamType::File && n.params.contains(spec.name)) {
+        if (spec.type == ParamType::File && n.params.contains(spec.name) && n.params[spec.name].is_string() &&
+            !n.params[spec.name].get<std::string>().empty()) {
           std::string path = n.params[spec.name].get<std::string>();
           std::error_code ec;
           if (!std::filesystem::is_regular_file(path, ec))

@@ -1,0 +1,79 @@
+// Per-triangle attribute baking (Loubet & Neyret 2017, Sec. 4.2: "per-triangle attributes can be
+// retrieved with texture sampling. GGX roughness directly translates to the SGGX representation").
+//
+// For each triangle, the area-average of each texture over its UV footprint: the triangle is split
+// into n² congruent sub-triangles (n per edge); each is one sample at its centroid, looked up with
+// OIIO's TextureSystem with the sub-triangle's UV edge vectors as filter derivatives (so the
+// footprint matches the sample spacing and MIP-mapping integrates what the lattice skips). The
+// sample count N = n² adapts to the footprint: N ≈ samples_per_texel · (footprint in texels of the
+// material's largest texture), clamped to [min_samples, max_samples]. Wrap: periodic (UVs outside
+// [0,1] repeat). Bilinear interpolation within MIP levels.
+//
+// Colour: colour textures (diffuse, specular) are converted to the OCIO config's scene_linear space
+// per texel (color/color_config.hpp) and alpha-premultiplied before MIP-mapping, so filtering and
+// averaging happen on linear, premultiplied values; roughness, alpha and normal maps are data.
+// Prepared textures are cached as tiled MIP-mapped float EXRs, content-addressed by (texture
+// bytes, colour space, config cache id), under $TMPDIR/lodgraph-texcache/.
+//
+// Per face (weights w_s: alpha α_s·opacity for blended materials, step(α_s·opacity ≥ cutoff) for
+// alpha-tested ones, 1 without an alpha source; alpha from map_d / the diffuse texture's alpha):
+//   coverage = Σ w_s / N
+//   albedo   = Kd · Σ w_s c_s / Σ w_s   (c_s the unpremultiplied linear texel colour; plain mean if Σw = 0)
+//   specular = Ks · Σ w_s s_s / Σ w_s
+//   SGGX     = Σ w_s S(n_s, α_s) / Σ w_s + ε I,   S(n, α) = n nᵀ + α² (I − n nᵀ)
+// where α_s = Material::roughness without a roughness map, else (Material::roughness · r_s)² with
+// r_s the map's perceptual roughness (G channel for ≥3-channel maps, else channel 0), and n_s the
+// face normal perturbed by the tangent-space normal map (tangent frame from the UV gradients,
+// OpenGL convention: green = +v), which pre-filters normal detail into the SGGX (linear SGGX
+// mixing, Heitz et al. 2015). Faces without a material use the Material defaults.
+//
+// Missing texture: MissingTexture::Error → InputError naming the file and the material;
+// MissingTexture::Constant → a warning, and the texture is treated as absent (constant 1 for
+// colour/alpha/roughness maps, i.e. the material's factor alone; no normal perturbation).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "color/color_config.hpp"
+#include "lodgraph/data/mesh.hpp"
+#include "lodgraph/interrupter.hpp"
+
+namespace lodgraph::bake {
+
+enum class MissingTexture { Error, Constant };
+
+struct BakeOptions {
+  int minSamples = 1;             // per triangle
+  int maxSamples = 256;           // per triangle
+  double samplesPerTexel = 1.0;   // samples per texel of footprint (level 0)
+  double sggxEpsilon = 1e-4;      // ε of the ε·I added to keep S invertible
+  std::string albedoColorSpace;   // explicit colour space of diffuse maps ("" = rules)
+  std::string specularColorSpace; // explicit colour space of specular maps ("" = rules)
+  MissingTexture missing = MissingTexture::Error;
+};
+
+struct TextureReport {
+  std::string path, material, slot, colorSpace, reason;
+  int width = 0, height = 0, channels = 0;
+  bool missing = false;
+};
+
+struct BakeResult {
+  Mesh mesh;
+  std::vector<float> coverage;  // per face
+  std::vector<TextureReport> textures;
+  std::vector<std::string> warnings;
+  uint64_t samples = 0;         // sub-triangle samples taken
+  size_t texturedFaces = 0;
+  int minFaceSamples = 0, maxFaceSamples = 0;
+};
+
+BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const BakeOptions& opt, Interrupter& intr);
+
+// Texture files referenced by materials that faces of `m` use (sorted, unique), for cache keys.
+std::vector<std::string> usedTextureFiles(const Mesh& m);
+
+// Number of sub-triangle samples for a triangle whose UV footprint covers `texels` texels.
+int samplesForFootprint(double texels, const BakeOptions& opt);
+
+}  // namespace lodgraph::bake

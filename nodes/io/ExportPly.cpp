@@ -1,0 +1,57 @@
+// ExportPly node (inspection output of Loubet & Neyret 2017 Sec. 4.2 per-face attributes).
+#include "io/ExportPly.hpp"
+
+#include "common/ply.hpp"
+#include "lodgraph/data/facedata.hpp"
+#include "lodgraph/data/files.hpp"
+
+namespace lodgraph {
+
+NodeType makeExportPlyNodeType() {
+  NodeType t;
+  t.name = "ExportPly";
+  t.version = 1;
+  t.category = "export";
+  t.doc = "Writes a mesh as binary little-endian PLY with float face properties albedo_r/g/b, specular_r/g/b, "
+          "sggx_xx/yy/zz/xy/xz/yz (Mitsuba 3 order) and coverage; optionally uchar red/green/blue debug colours "
+          "(macro faces green, others red). Readable by lodgraph's ReadMesh and by OpenMesh.";
+  t.inputs = {{"mesh", "Mesh", "mesh to write"}};
+  t.outputs = {{"files", "Files", "the PLY file"}};
+  t.params = {
+      pathParam("path", nullptr, "Output .ply path."),
+      enumParam("face_colors", "none", {"none", "macro", "albedo"},
+                "Debug colours per face: none; macro (macro faces green, sub-resolution faces red); albedo "
+                "(sRGB-encoded albedo)."),
+  };
+  t.compute = [](ComputeContext& ctx) {
+    auto mesh = ctx.requireInput<Mesh>("mesh");
+    PlyOptions o;
+    const std::string fc = ctx.getString("face_colors");
+    if (fc != "none") {
+      o.faceColors.resize(mesh->faceCount());
+      for (auto f : mesh->om.faces()) {
+        std::array<uint8_t, 3> c;
+        if (fc == "macro") {
+          c = mesh->om.property(mesh->macro, f) ? std::array<uint8_t, 3>{40, 200, 40} : std::array<uint8_t, 3>{220, 40, 40};
+        } else {
+          const Rgb& a = mesh->om.property(mesh->albedo, f);
+          for (int i = 0; i < 3; ++i) {
+            float v = std::clamp(a[i], 0.f, 1.f);
+            v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
+            c[i] = uint8_t(std::lround(v * 255.f));
+          }
+        }
+        o.faceColors[f.idx()] = c;
+      }
+    }
+    o.comment = "source " + mesh->sourceName + " colorspace " + mesh->colorSpace;
+    auto fs = std::make_shared<FileSet>();
+    fs->files.push_back({ctx.getString("path"), writePlyBytes(*mesh, o)});
+    ctx.output<FileSet>("files", std::shared_ptr<const FileSet>(std::move(fs)));
+  };
+  return t;
+}
+
+static const bool kRegistered = registerNode(makeExportPlyNodeType());
+
+}  // namespace lodgraph

@@ -1,0 +1,182 @@
+// Soup → half-edge mesh: welding, degenerate-face dropping and non-manifold splitting.
+// Supports Loubet & Neyret 2017 Sec. 3 (macro-surface analysis needs connectivity across UV seams)
+// and Sec. 4 (edge collapses on a manifold half-edge mesh). See mesh_soup.hpp for the policy.
+#include "io/mesh_soup.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <unordered_map>
+
+namespace lodgraph::io {
+
+namespace {
+struct CellKey {
+  int64_t x, y, z;
+  bool operator==(const CellKey&) const = default;
+};
+struct CellHash {
+  size_t operator()(const CellKey& k) const {
+    uint64_t h = uint64_t(k.x) * 0x9E3779B97F4A7C15ull;
+    h ^= uint64_t(k.y) * 0xC2B2AE3D27D4EB4Full + (h << 6) + (h >> 2);
+    h ^= uint64_t(k.z) * 0x165667B19E3779F9ull + (h << 6) + (h >> 2);
+    return size_t(h);
+  }
+};
+}  // namespace
+
+std::vector<int32_t> weldPositions(const std::vector<OpenMesh::Vec3d>& p, double tol, size_t* uniqueCount) {
+  std::vector<int32_t> rep(p.size());
+  size_t unique = 0;
+  if (tol <= 0) {
+    struct PHash {
+      size_t operator()(const OpenMesh::Vec3d& v) const {
+        size_t h = 0;
+        for (int i = 0; i < 3; ++i) {
+          double d = v[i] == 0 ? 0.0 : v[i];  // -0 == +0
+          uint64_t b;
+          std::memcpy(&b, &d, 8);
+          h ^= std::hash<uint64_t>()(b) + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
+        }
+        return h;
+      }
+    };
+    std::unordered_map<OpenMesh::Vec3d, int32_t, PHash> seen;
+    seen.reserve(p.size());
+    for (size_t i = 0; i < p.size(); ++i) {
+      auto [it, inserted] = seen.emplace(p[i], int32_t(i));
+      rep[i] = it->second;
+      unique += inserted;
+    }
+  } else {
+    // Grid of cell size tol: a position's representative lies in its cell or one of the 26
+    // neighbours. Representatives are taken in input order (first come), so the result is
+    // deterministic.
+    std::unordered_map<CellKey, std::vector<int32_t>, CellHash> grid;
+    grid.reserve(p.size());
+    const double inv = 1.0 / tol, tol2 = tol * tol;
+    for (size_t i = 0; i < p.size(); ++i) {
+      CellKey c{int64_t(std::floor(p[i][0] * inv)), int64_t(std::floor(p[i][1] * inv)),
+                int64_t(std::floor(p[i][2] * inv))};
+      int32_t best = -1;
+      for (int dx = -1; dx <= 1 && best < 0; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            auto it = grid.find({c.x + dx, c.y + dy, c.z + dz});
+            if (it == grid.end()) continue;
+            for (int32_t r : it->second)
+              if ((p[r] - p[i]).sqrnorm() <= tol2 && (best < 0 || r < best)) best = r;
+          }
+      if (best >= 0) {
+        rep[i] = best;
+      } else {
+        rep[i] = int32_t(i);
+        grid[c].push_back(int32_t(i));
+        ++unique;
+      }
+    }
+  }
+  if (uniqueCount) *uniqueCount = unique;
+  return rep;
+}
+
+Mesh buildMesh(const MeshSoup& soup, const BuildOptions& opt, BuildStats& st, Interrupter& intr) {
+  Mesh m;
+  m.sourceName = soup.sourceName;
+  m.materials = soup.materials;
+  st.facesRead = soup.facesRead;
+  st.trianglesRead = soup.trianglesRead();
+  st.verticesRead = soup.positions.size();
+  st.materials = soup.materials.size();
+
+  // Bounding-box diagonal → weld distance.
+  OpenMesh::Vec3d lo(0, 0, 0), hi(0, 0, 0);
+  if (!soup.positions.empty()) {
+    lo = hi = soup.positions[0];
+    for (const auto& q : soup.positions) {
+      lo.minimize(q);
+      hi.maximize(q);
+    }
+  }
+  const double diag = (hi - lo).norm();
+  std::vector<int32_t> rep;
+  if (opt.weld) {
+    rep = weldPositions(soup.positions, opt.weldTolerance * diag, &st.weldedVertices);
+  } else {
+    rep.resize(soup.positions.size());
+    for (size_t i = 0; i < rep.size(); ++i) rep[i] = int32_t(i);
+    st.weldedVertices = rep.size();
+  }
+
+  // Only representatives that are used by a kept face become vertices (order: first use).
+  std::vector<int32_t> vmap(soup.positions.size(), -1);
+  const size_t nt = soup.trianglesRead();
+  m.om.reserve(st.weldedVertices, nt * 3 / 2, nt);
+  const bool hasUv = !soup.uvs.empty();
+  if (!opt.weld)  // vertex for vertex, in input order
+    for (size_t i = 0; i < soup.positions.size(); ++i) vmap[i] = m.om.add_vertex(soup.positions[i]).idx();
+  for (size_t t = 0; t < nt; ++t) {
+    if ((t & 4095) == 0) intr.checkpoint(float(t) / float(std::max<size_t>(nt, 1)));
+    std::array<int32_t, 3> w;
+    for (int k = 0; k < 3; ++k) w[k] = rep[soup.corners[3 * t + k].position];
+    bool degenerate = w[0] == w[1] || w[1] == w[2] || w[0] == w[2];
+    if (!degenerate) {
+      const auto& a = soup.positions[w[0]];
+      const auto& b = soup.positions[w[1]];
+      const auto& c = soup.positions[w[2]];
+      degenerate = OpenMesh::cross(b - a, c - a).sqrnorm() == 0.0;
+    }
+    if (degenerate) {
+      ++st.droppedDegenerate;
+      continue;
+    }
+    std::array<TriMesh::VertexHandle, 3> vh;
+    for (int k = 0; k < 3; ++k) {
+      if (vmap[w[k]] < 0) vmap[w[k]] = m.om.add_vertex(soup.positions[w[k]]).idx();
+      vh[k] = TriMesh::VertexHandle(vmap[w[k]]);
+    }
+    // Pre-check OpenMesh's add_face conditions (every vertex on the boundary or isolated, no
+    // directed edge already used by a face) so refused faces do not spam OpenMesh's error log.
+    bool ok = true;
+    for (int k = 0; k < 3 && ok; ++k) {
+      if (!m.om.is_isolated(vh[k]) && !m.om.is_boundary(vh[k])) ok = false;
+      auto h = m.om.find_halfedge(vh[k], vh[(k + 1) % 3]);
+      if (h.is_valid() && !m.om.is_boundary(h)) ok = false;
+    }
+    auto f = ok ? m.om.add_face(vh[0], vh[1], vh[2]) : TriMesh::FaceHandle();
+    if (!f.is_valid()) {
+      // Non-manifold edge/vertex or orientation conflict: split the face off on its own vertices.
+      for (int k = 0; k < 3; ++k) vh[k] = m.om.add_vertex(soup.positions[w[k]]);
+      st.duplicatedVertices += 3;
+      ++st.splitNonManifold;
+      f = m.om.add_face(vh[0], vh[1], vh[2]);
+      if (!f.is_valid()) throw ComputeError("OpenMesh refused an isolated triangle", soup.sourceName);
+    }
+    m.setDefaultAttributes(f);
+    m.om.property(m.material, f) = soup.triMaterial.empty() ? -1 : soup.triMaterial[t];
+    m.om.property(m.source, f) = soup.triSource.empty() ? int32_t(t) : soup.triSource[t];
+    if (soup.attributes) {
+      const auto& A = *soup.attributes;
+      if (!A.albedo.empty()) m.om.property(m.albedo, f) = A.albedo[t];
+      if (!A.specular.empty()) m.om.property(m.specular, f) = A.specular[t];
+      if (!A.sggx.empty()) m.om.property(m.sggx, f) = A.sggx[t];
+      if (!A.coverage.empty()) m.om.property(m.coverage, f) = A.coverage[t];
+    }
+    for (auto h : m.om.fh_range(f)) {
+      auto v = m.om.to_vertex_handle(h);
+      OpenMesh::Vec2f uv(0.f, 0.f);
+      if (hasUv) {
+        for (int k = 0; k < 3; ++k)
+          if (vh[k] == v) {
+            int32_t ui = soup.corners[3 * t + k].uv;
+            if (ui >= 0) uv = soup.uvs[ui];
+          }
+      }
+      m.om.set_texcoord2D(h, uv);
+    }
+  }
+  st.facesOut = m.om.n_faces();
+  st.verticesOut = m.om.n_vertices();
+  return m;
+}
+
+}  // namespace lodgraph::io

@@ -1,0 +1,70 @@
+#include "mesh/mesh_ops.hpp"
+
+#include <stdexcept>
+
+namespace lodgraph {
+
+namespace {
+
+// Appends face f of src to dst (vertex map `vmap` from src vertex index to dst handle).
+void appendFace(const Mesh& src, TriMesh::FaceHandle f, Mesh& dst, std::vector<TriMesh::VertexHandle>& vmap, int materialOffset) {
+  TriMesh::VertexHandle v[3];
+  TriMesh::HalfedgeHandle hs[3];
+  int k = 0;
+  for (auto h : src.om.fh_range(f)) {
+    hs[k] = h;
+    auto sv = src.om.to_vertex_handle(h);
+    if (!vmap[sv.idx()].is_valid()) vmap[sv.idx()] = dst.om.add_vertex(src.om.point(sv));
+    v[k++] = vmap[sv.idx()];
+  }
+  auto nf = dst.om.add_face(v[0], v[1], v[2]);
+  if (!nf.is_valid()) {  // would create a complex edge: give this face its own vertices
+    for (int i = 0; i < 3; ++i) v[i] = dst.om.add_vertex(dst.om.point(v[i]));
+    nf = dst.om.add_face(v[0], v[1], v[2]);
+    if (!nf.is_valid()) throw std::runtime_error("cannot add face");
+  }
+  // Per-corner UVs: match the corner that points to the same vertex.
+  for (auto h : dst.om.fh_range(nf)) {
+    auto dv = dst.om.to_vertex_handle(h);
+    for (int i = 0; i < 3; ++i)
+      if (v[i] == dv) dst.om.set_texcoord2D(h, src.om.texcoord2D(hs[i]));
+  }
+  dst.om.property(dst.albedo, nf) = src.om.property(src.albedo, f);
+  dst.om.property(dst.specular, nf) = src.om.property(src.specular, f);
+  dst.om.property(dst.sggx, nf) = src.om.property(src.sggx, f);
+  dst.om.property(dst.coverage, nf) = src.om.property(src.coverage, f);
+  int mat = src.om.property(src.material, f);
+  dst.om.property(dst.material, nf) = mat < 0 ? mat : mat + materialOffset;
+  dst.om.property(dst.macro, nf) = src.om.property(src.macro, f);
+  dst.om.property(dst.source, nf) = src.om.property(src.source, f);
+}
+
+void copyHeader(const Mesh& src, Mesh& dst) {
+  dst.materials = src.materials;
+  dst.colorSpace = src.colorSpace;
+  dst.sourceName = src.sourceName;
+}
+
+}  // namespace
+
+Mesh filterFaces(const Mesh& m, const std::function<bool(int)>& keep) {
+  Mesh out;
+  copyHeader(m, out);
+  std::vector<TriMesh::VertexHandle> vmap(m.om.n_vertices());
+  for (auto f : m.om.faces())
+    if (keep(f.idx())) appendFace(m, f, out, vmap, 0);
+  return out;
+}
+
+Mesh mergeMeshes(const Mesh& a, const Mesh& b) {
+  Mesh out;
+  copyHeader(a, out);
+  if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;
+  out.materials.insert(out.materials.end(), b.materials.begin(), b.materials.end());
+  std::vector<TriMesh::VertexHandle> va(a.om.n_vertices()), vb(b.om.n_vertices());
+  for (auto f : a.om.faces()) appendFace(a, f, out, va, 0);
+  for (auto f : b.om.faces()) appendFace(b, f, out, vb, int(a.materials.size()));
+  return out;
+}
+
+}  // namespace lodgraph

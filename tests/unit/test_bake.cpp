@@ -1,0 +1,370 @@
+// BakeAttributes: exact texture means against an independent texel integral, alpha coverage,
+// roughness/normal-map SGGX, missing textures, determinism.
+#include <cmath>
+#include <filesystem>
+#include <functional>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+#include <tbb/global_control.h>
+
+#include "bake/bake.hpp"
+#include "io/ReadMesh.hpp"
+#include "test_support.hpp"
+
+using namespace lodgraph;
+using OpenMesh::Vec2f;
+using OpenMesh::Vec3d;
+
+namespace {
+
+void writeImage(const std::string& path, int w, int h, int nch, const std::vector<float>& px,
+                OIIO::TypeDesc fmt = OIIO::TypeDesc::FLOAT) {
+  auto out = OIIO::ImageOutput::create(path);
+  ASSERT_TRUE(out) << path;
+  OIIO::ImageSpec spec(w, h, nch, fmt);
+  ASSERT_TRUE(out->open(path, spec)) << out->geterror();
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  out->close();
+}
+
+// One triangle in the z=0 plane with the given UVs, using material 0.
+Mesh triangle(Vec2f a, Vec2f b, Vec2f c, const Material& mat) {
+  Mesh m;
+  auto v0 = m.om.add_vertex(Vec3d(a[0], a[1], 0));
+  auto v1 = m.om.add_vertex(Vec3d(b[0], b[1], 0));
+  auto v2 = m.om.add_vertex(Vec3d(c[0], c[1], 0));
+  if ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0) std::swap(v1, v2);
+  auto f = m.addTriangle(v0, v1, v2);
+  for (auto h : m.om.fh_range(f)) {
+    auto p = m.om.point(m.om.to_vertex_handle(h));
+    m.om.set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+  }
+  m.om.property(m.material, f) = 0;
+  m.materials = {mat};
+  return m;
+}
+
+// Independent oracle: exact integral of the bilinearly interpolated (level-0, periodic) texture
+// over a UV triangle, by clipping the triangle against each bilinear cell (between texel centres)
+// and integrating the cell's bilinear polynomial exactly (edge-midpoint rule, exact for degree 2).
+double exactMean(const std::vector<float>& tex, int W, int H, int nch, int ch, Vec2f a, Vec2f b, Vec2f c) {
+  // Work in texel units of (s, t) = (u, 1 - v), x = s·W − 0.5 so texel centres are integers.
+  auto toX = [&](Vec2f p) { return std::array<double, 2>{p[0] * double(W) - 0.5, (1.0 - p[1]) * double(H) - 0.5}; };
+  std::vector<std::array<double, 2>> tri = {toX(a), toX(b), toX(c)};
+  auto texel = [&](long i, long j) {
+    i = ((i % W) + W) % W;
+    j = ((j % H) + H) % H;
+    return double(tex[(size_t(j) * W + i) * nch + ch]);
+  };
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (auto& p : tri) {
+    x0 = std::min(x0, p[0]); x1 = std::max(x1, p[0]);
+    y0 = std::min(y0, p[1]); y1 = std::max(y1, p[1]);
+  }
+  double integral = 0, area = 0;
+  for (long j = long(std::floor(y0)); j <= long(std::floor(y1)); ++j)
+    for (long i = long(std::floor(x0)); i <= long(std::floor(x1)); ++i) {
+      std::vector<std::array<double, 2>> poly = tri;
+      auto clip = [&](int axis, double v, bool keepGreater) {
+        std::vector<std::array<double, 2>> outp;
+        for (size_t k = 0; k < poly.size(); ++k) {
+          auto P = poly[k], Q = poly[(k + 1) % poly.size()];
+          bool pin = keepGreater ? P[axis] >= v : P[axis] <= v;
+          bool qin = keepGreater ? Q[axis] >= v : Q[axis] <= v;
+          if (pin) outp.push_back(P);
+          if (pin != qin) {
+            double t = (v - P[axis]) / (Q[axis] - P[axis]);
+            outp.push_back({P[0] + t * (Q[0] - P[0]), P[1] + t * (Q[1] - P[1])});
+          }
+        }
+        poly = outp;
+      };
+      clip(0, double(i), true); if (poly.size() < 3) continue;
+      clip(0, double(i + 1), false); if (poly.size() < 3) continue;
+      clip(1, double(j), true); if (poly.size() < 3) continue;
+      clip(1, double(j + 1), false); if (poly.size() < 3) continue;
+      const double f00 = texel(i, j), f10 = texel(i + 1, j), f01 = texel(i, j + 1), f11 = texel(i + 1, j + 1);
+      auto f = [&](double x, double y) {
+        double fx = x - i, fy = y - j;
+        return f00 * (1 - fx) * (1 - fy) + f10 * fx * (1 - fy) + f01 * (1 - fx) * fy + f11 * fx * fy;
+      };
+      for (size_t k = 1; k + 1 < poly.size(); ++k) {
+        auto& A = poly[0]; auto& B = poly[k]; auto& C = poly[k + 1];
+        double ar = 0.5 * std::abs((B[0] - A[0]) * (C[1] - A[1]) - (B[1] - A[1]) * (C[0] - A[0]));
+        double q = (f((A[0] + B[0]) / 2, (A[1] + B[1]) / 2) + f((B[0] + C[0]) / 2, (B[1] + C[1]) / 2) +
+                    f((C[0] + A[0]) / 2, (C[1] + A[1]) / 2)) / 3.0;
+        integral += q * ar;
+        area += ar;
+      }
+    }
+  return integral / area;
+}
+
+std::shared_ptr<const color::ColorConfig> builtin() {
+  unsetenv("OCIO");
+  return color::loadColorConfig("");
+}
+
+struct Synthetic {
+  test::TempDir dir;
+  int W = 64, H = 64;
+  std::vector<float> checker, gradient;
+  std::string checkerPath, gradientPath;
+  Synthetic() {
+    checker.resize(size_t(W) * H * 3);
+    gradient.resize(size_t(W) * H * 3);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        for (int c = 0; c < 3; ++c) {
+          checker[(size_t(y) * W + x) * 3 + c] = ((x / 4 + y / 4) % 2) ? 0.9f : 0.1f;
+          gradient[(size_t(y) * W + x) * 3 + c] = (x + 0.5f) / W * (c + 1) / 3.f;
+        }
+    checkerPath = dir / "checker.exr";
+    gradientPath = dir / "gradient.exr";
+    writeImage(checkerPath, W, H, 3, checker);
+    writeImage(gradientPath, W, H, 3, gradient);
+  }
+};
+
+}  // namespace
+
+TEST(Bake, CheckerMeanMatchesExactIntegralAndBeatsOneLookup) {
+  Synthetic s;
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuse = {1, 1, 1};
+  mat.diffuseMap.path = s.checkerPath;
+  // Triangles of different sizes and orientations, some crossing the [0,1] border (periodic wrap).
+  std::vector<std::array<Vec2f, 3>> tris = {
+      {Vec2f(0.1f, 0.1f), Vec2f(0.37f, 0.12f), Vec2f(0.2f, 0.41f)},
+      {Vec2f(0.8f, 0.7f), Vec2f(1.23f, 0.75f), Vec2f(0.95f, 1.1f)},
+      {Vec2f(-0.3f, 0.2f), Vec2f(0.05f, 0.26f), Vec2f(-0.1f, 0.5f)},
+      {Vec2f(0.5f, 0.5f), Vec2f(0.53f, 0.51f), Vec2f(0.51f, 0.55f)}};
+  Interrupter intr;
+  double worst1 = 0, worstN = 0;
+  for (const auto& t : tris) {
+    const double exact = exactMean(s.checker, s.W, s.H, 3, 0, t[0], t[1], t[2]);
+    Mesh m = triangle(t[0], t[1], t[2], mat);
+    bake::BakeOptions one;
+    one.minSamples = one.maxSamples = 1;
+    bake::BakeOptions many;
+    many.minSamples = 256;
+    many.maxSamples = 256;
+    auto r1 = bake::bakeAttributes(m, *cfg, one, intr);
+    auto rN = bake::bakeAttributes(m, *cfg, many, intr);
+    EXPECT_EQ(rN.samples, 256u);
+    const float a1 = r1.mesh.om.property(r1.mesh.albedo, TriMesh::FaceHandle(0))[0];
+    const float aN = rN.mesh.om.property(rN.mesh.albedo, TriMesh::FaceHandle(0))[0];
+    worst1 = std::max(worst1, std::abs(a1 - exact) / exact);
+    worstN = std::max(worstN, std::abs(aN - exact) / exact);
+    EXPECT_NEAR(aN, exact, 0.01 * exact) << "triangle " << t[0] << " " << t[1] << " " << t[2];
+  }
+  EXPECT_LT(worstN, worst1);
+  std::cout << "checker: worst relative error, 1 lookup " << worst1 << ", 256 samples " << worstN << "\n";
+}
+
+TEST(Bake, GradientMeanIsCentroidValueAndAdaptiveCountsFollowFootprint) {
+  Synthetic s;
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuse = {0.5f, 1, 1};
+  mat.diffuseMap.path = s.gradientPath;
+  const Vec2f a(0.2f, 0.3f), b(0.7f, 0.35f), c(0.4f, 0.8f);
+  Mesh m = triangle(a, b, c, mat);
+  Interrupter intr;
+  bake::BakeOptions o;  // defaults: adaptive 1..256
+  auto r = bake::bakeAttributes(m, *cfg, o, intr);
+  const Rgb al = r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0));
+  for (int ch = 0; ch < 3; ++ch) {
+    const double exact = exactMean(s.gradient, s.W, s.H, 3, ch, a, b, c);
+    // The bilinear interpolant of a linear ramp is linear away from the wrap seam: mean = centroid value.
+    const double centroidU = (a[0] + b[0] + c[0]) / 3.0;
+    EXPECT_NEAR(exact, centroidU * (ch + 1) / 3.0, 1e-7);  // float UVs
+    EXPECT_NEAR(al[ch], (ch == 0 ? 0.5 : 1.0) * exact, 2e-4);
+  }
+  // Footprint: UV area · 64² texels ≈ 0.1125·4096 = 461 texels → capped at 256 samples.
+  EXPECT_EQ(r.samples, 256u);
+  EXPECT_EQ(bake::samplesForFootprint(0.2, o), 1);
+  EXPECT_EQ(bake::samplesForFootprint(10, o), 16);
+  EXPECT_EQ(bake::samplesForFootprint(1e6, o), 256);
+  o.minSamples = 10;
+  EXPECT_EQ(bake::samplesForFootprint(0, o), 16);
+}
+
+TEST(Bake, UntexturedRoughnessGivesClosedFormSggx) {
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuse = {0.2f, 0.4f, 0.6f};
+  mat.specular = {0.04f, 0.04f, 0.04f};
+  mat.roughness = 0.3f;
+  Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
+  // Tilt the triangle so that n is not axis-aligned.
+  for (auto v : m.om.vertices()) {
+    auto p = m.om.point(v);
+    m.om.point(v) = Vec3d(p[0], p[1] * 0.6, p[1] * 0.8 + 0.3 * p[0]);
+  }
+  Interrupter intr;
+  auto r = bake::bakeAttributes(m, *cfg, {}, intr);
+  auto f = TriMesh::FaceHandle(0);
+  auto h = r.mesh.om.halfedge_handle(f);
+  Vec3d p0 = r.mesh.om.point(r.mesh.om.from_vertex_handle(h));
+  Vec3d p1 = r.mesh.om.point(r.mesh.om.to_vertex_handle(h));
+  Vec3d p2 = r.mesh.om.point(r.mesh.om.to_vertex_handle(r.mesh.om.next_halfedge_handle(h)));
+  Vec3d n = OpenMesh::cross(p1 - p0, p2 - p0).normalized();
+  Sggx want = surfaceSggx(n, 0.3, 1e-4);
+  Sggx got = r.mesh.om.property(r.mesh.sggx, f);
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(got[i], want[i], 1e-6) << i;
+  EXPECT_EQ(r.mesh.om.property(r.mesh.albedo, f), mat.diffuse);
+  EXPECT_EQ(r.mesh.om.property(r.mesh.coverage, f), 1.f);
+  EXPECT_EQ(r.mesh.colorSpace, "lin_rec709");
+}
+
+TEST(Bake, NormalMapTiltsAndRoughensSggx) {
+  test::TempDir d;
+  auto cfg = builtin();
+  const int W = 32;
+  // Constant tilted normal (x, y, z) = (0.6, 0, 0.8) encoded as (n + 1) / 2.
+  std::vector<float> tilt(size_t(W) * W * 3);
+  // Bumpy map: normals alternate between tilted +x and −x per texel column (mean normal = n).
+  std::vector<float> bumpy(size_t(W) * W * 3);
+  std::vector<float> flat(size_t(W) * W * 3);
+  for (int y = 0; y < W; ++y)
+    for (int x = 0; x < W; ++x) {
+      float* t = &tilt[(size_t(y) * W + x) * 3];
+      t[0] = 0.8f; t[1] = 0.5f; t[2] = 0.9f;
+      float* b = &bumpy[(size_t(y) * W + x) * 3];
+      float sx = ((x / 8) % 2) ? 0.6f : -0.6f;  // 16-texel period: resolved by the samples
+      b[0] = (sx + 1) / 2; b[1] = 0.5f; b[2] = 0.9f;
+      float* f = &flat[(size_t(y) * W + x) * 3];
+      f[0] = 0.5f; f[1] = 0.5f; f[2] = 1.f;
+    }
+  writeImage(d / "tilt.exr", W, W, 3, tilt);
+  writeImage(d / "bumpy.exr", W, W, 3, bumpy);
+  writeImage(d / "flat.exr", W, W, 3, flat);
+  Interrupter intr;
+  const double alpha = 0.2;
+  auto bakeWith = [&](const std::string& nm) {
+    Material mat;
+    mat.roughness = float(alpha);
+    if (!nm.empty()) mat.normalMap.path = d / nm;
+    Mesh m = triangle(Vec2f(0.1f, 0.1f), Vec2f(0.9f, 0.1f), Vec2f(0.1f, 0.9f), mat);
+    bake::BakeOptions o;
+    o.minSamples = o.maxSamples = 256;
+    auto r = bake::bakeAttributes(m, *cfg, o, intr);
+    return r.mesh.om.property(r.mesh.sggx, TriMesh::FaceHandle(0));
+  };
+  const Sggx none = bakeWith(""), flatS = bakeWith("flat.exr"), tiltS = bakeWith("tilt.exr"), bump = bakeWith("bumpy.exr");
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(flatS[i], none[i], 1e-5) << i;
+  // Tangent frame: u = x, v = y → T = x̂, B = ŷ, n = ẑ: tilted normal (0.6, 0, 0.8).
+  Sggx want = surfaceSggx(Vec3d(0.6, 0, 0.8), alpha, 1e-4);
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(tiltS[i], want[i], 2e-3) << i;
+  // Bumpy: the mean normal stays ẑ (no xz term) but the spread along x grows: S_xx up, S_zz down.
+  // Closed form for normals (±0.6, 0, 0.8) in equal parts: S_xx = 0.36 (1 − α²) + α² + ε.
+  EXPECT_NEAR(bump[kSxx], 0.36 * (1 - alpha * alpha) + alpha * alpha + 1e-4, 0.03);
+  EXPECT_NEAR(bump[kSzz], 0.64 * (1 - alpha * alpha) + alpha * alpha + 1e-4, 0.03);
+  EXPECT_GT(bump[kSxx], none[kSxx] + 0.3);
+  // Opposite tilts mostly cancel in the off-diagonal term (the triangle covers the two signs
+  // with somewhat unequal areas), unlike the one-sided tilt.
+  EXPECT_LT(std::abs(bump[kSxz]), 0.25 * std::abs(tiltS[kSxz]));
+  EXPECT_NEAR(bump[kSyy], none[kSyy], 1e-3);
+  // Trace is preserved up to the roughness mix: tr S = 1 + 2α² + 3ε for any unit normal.
+  for (const Sggx& S : {none, tiltS, bump})
+    EXPECT_NEAR(S[0] + S[1] + S[2], 1 + 2 * alpha * alpha + 3e-4, 2e-3);
+}
+
+TEST(Bake, PaletteAlphaCoverageFromTrnsPng) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  const std::string png = test::assetPath("oak_medium/oak_color.png");
+  // OIIO delivers the tRNS transparency as a 4th channel.
+  OIIO::ImageBuf img(png);
+  ASSERT_TRUE(img.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+  ASSERT_EQ(img.spec().nchannels, 4);
+  auto st = OIIO::ImageBufAlgo::computePixelStats(img);
+  const double meanAlpha = st.avg[3];
+  EXPECT_GT(meanAlpha, 0.05);
+  EXPECT_LT(meanAlpha, 0.95);
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuseMap.path = png;
+  mat.alphaMap.path = png;
+  // Two triangles covering the whole texture: their coverage-area-mean is the image's mean alpha.
+  Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
+  auto v3 = m.om.add_vertex(Vec3d(1, 1, 0));
+  auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
+  ASSERT_TRUE(f2.is_valid());
+  for (auto h : m.om.fh_range(f2)) {
+    auto p = m.om.point(m.om.to_vertex_handle(h));
+    m.om.set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+  }
+  m.om.property(m.material, f2) = 0;
+  Interrupter intr;
+  bake::BakeOptions o;
+  o.maxSamples = 1024;
+  auto r = bake::bakeAttributes(m, *cfg, o, intr);
+  ASSERT_EQ(r.coverage.size(), 2u);
+  EXPECT_NEAR(0.5 * (r.coverage[0] + r.coverage[1]), meanAlpha, 0.01);
+  EXPECT_EQ(r.mesh.om.property(r.mesh.coverage, TriMesh::FaceHandle(1)), r.coverage[1]);
+  // The texture's report names the texture_paint role of the built-in config.
+  bool found = false;
+  for (const auto& t : r.textures)
+    if (t.slot == "diffuse") {
+      EXPECT_EQ(t.colorSpace, "srgb_tx");
+      EXPECT_EQ(t.reason, "role texture_paint");
+      found = true;
+    }
+  EXPECT_TRUE(found);
+}
+
+TEST(Bake, MissingTextureErrorNamesFileAndMaterialOrFallsBack) {
+  auto cfg = builtin();
+  Material mat;
+  mat.name = "bark";
+  mat.location = "tree.mtl:3";
+  mat.diffuse = {0.3f, 0.2f, 0.1f};
+  mat.diffuseMap.path = "/nonexistent/dir/bark_color.jpg";
+  Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
+  Interrupter intr;
+  try {
+    bake::bakeAttributes(m, *cfg, {}, intr);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "/nonexistent/dir/bark_color.jpg");
+    EXPECT_NE(std::string(e.what()).find("'bark'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("tree.mtl:3"), std::string::npos) << e.what();
+  }
+  bake::BakeOptions o;
+  o.missing = bake::MissingTexture::Constant;
+  auto r = bake::bakeAttributes(m, *cfg, o, intr);
+  EXPECT_EQ(r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0)), mat.diffuse);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("bark_color.jpg"), std::string::npos);
+}
+
+TEST(Bake, DeterministicAcrossThreadCountsOnAsset) {
+  LODGRAPH_REQUIRE_SHARED("assets/bush_1");
+  Interrupter intr;
+  ReadMeshResult rm = readMeshFile(test::assetPath("bush_1/bush_1.obj"), {}, intr);
+  auto cfg = builtin();
+  bake::BakeOptions o;
+  o.maxSamples = 16;
+  auto run = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    return bake::bakeAttributes(rm.mesh, *cfg, o, intr);
+  };
+  auto a = run(1), b = run(2);
+  ASSERT_EQ(a.mesh.faceCount(), 13872u);
+  size_t leavesPartial = 0;
+  for (auto f : a.mesh.om.faces()) {
+    ASSERT_EQ(a.mesh.om.property(a.mesh.albedo, f), b.mesh.om.property(b.mesh.albedo, f));
+    ASSERT_EQ(a.mesh.om.property(a.mesh.sggx, f), b.mesh.om.property(b.mesh.sggx, f));
+    ASSERT_EQ(a.coverage[f.idx()], b.coverage[f.idx()]);
+    const float c = a.coverage[f.idx()];
+    ASSERT_GE(c, 0.f);
+    ASSERT_LE(c, 1.f);
+    if (c < 0.99f) ++leavesPartial;
+  }
+  EXPECT_GT(leavesPartial, 1000u);  // leaf quads are alpha-textured
+  EXPECT_EQ(a.samples, b.samples);
+}
