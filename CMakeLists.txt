@@ -84,11 +84,19 @@ target_link_libraries(lodgraph INTERFACE lodgraph_graph lodgraph_nodes)
 add_library(lodgraph::lodgraph ALIAS lodgraph)
 
 # --- cli/: the lodgraph executable -----------------------------------------------------------
+# The default graphs of `lodgraph lod`, embedded from examples/ (so the binary and the examples
+# can never disagree).
+set(LODGRAPH_GEN_DIR ${CMAKE_BINARY_DIR}/generated)
+file(READ examples/tree/lod.graph.json LODGRAPH_DEFAULT_LOD_GRAPH)
+file(READ examples/tree/generate.graph.json LODGRAPH_GENERATE_TREE_GRAPH)
+configure_file(cli/default_graphs.hpp.in ${LODGRAPH_GEN_DIR}/default_graphs.hpp @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS examples/tree/lod.graph.json examples/tree/generate.graph.json)
 file(GLOB LODGRAPH_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp)
 add_executable(lodgraph_cli ${LODGRAPH_CLI_SOURCES})
 set_target_properties(lodgraph_cli PROPERTIES OUTPUT_NAME lodgraph
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(lodgraph_cli PRIVATE lodgraph CLI11::CLI11)
+target_include_directories(lodgraph_cli PRIVATE ${LODGRAPH_GEN_DIR})
 target_compile_definitions(lodgraph_cli PRIVATE
   LODGRAPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 

@@ -15,6 +15,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "builtin.hpp"
+#include "lod_command.hpp"
 #include "lodgraph/lodgraph.hpp"
 
 namespace fs = std::filesystem;
@@ -173,6 +175,17 @@ int main(int argc, char** argv) {
   // schema
   auto* schema = app.add_subcommand("schema", "Print the JSON Schema (draft-07) of graph files");
 
+  // lod: the main job
+  LodCommand lod;
+  auto* lodCmd = addLodCommand(app, lod);
+  for (auto* sc : {lodCmd}) {
+    sc->add_option("--cache", cacheDir, "Cache directory (default $LODGRAPH_CACHE, else ~/.cache/lodgraph)")->type_name("DIR");
+    sc->add_flag("--no-cache", noCache, "Do not read or write the on-disk cache");
+    sc->add_option("--threads", threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 4096));
+    sc->add_flag("-v,--verbose", verbose, "Also print node info messages and every file written");
+    sc->add_flag("-q,--quiet", quiet, "Print errors only");
+  }
+
 
   try {
     app.parse(argc, argv);
@@ -181,6 +194,7 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : kExitUsage;
   }
 
+  loadBuiltinNodes();
   std::signal(SIGINT, onSigint);
   std::signal(SIGTERM, onSigint);
   try {
@@ -258,6 +272,13 @@ int main(int argc, char** argv) {
     } catch (const CLI::ValidationError& e) {
       std::fprintf(stderr, "error: %s\n", e.what());
       return kExitUsage;
+    } catch (...) {
+      return reportError(std::current_exception(), nullptr);
+    }
+  }
+  if (*lodCmd) {
+    try {
+      return runLodCommand(lod, [&](const Graph& g) { return runOne(g, lod.logJson); });
     } catch (...) {
       return reportError(std::current_exception(), nullptr);
     }

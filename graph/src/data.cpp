@@ -14,6 +14,7 @@
 #include "lodgraph/data/table.hpp"
 #include "lodgraph/data/volume.hpp"
 #include "lodgraph/error.hpp"
+#include "lodgraph/hash.hpp"
 
 namespace lodgraph {
 
@@ -254,7 +255,23 @@ std::string volumeToVdbBytes(const Volume& v) {
     else meta.insertMeta(k, openvdb::StringMetadata(val.dump()));
   }
   openvdb::io::Stream(os).write(v.grids, meta);
-  return os.str();
+  std::string b = os.str();
+  // OpenVDB writes a random archive UUID into every stream header; replace it with one derived from
+  // the other bytes so equal volumes give equal bytes (cache keys, byte-identical outputs).
+  // Header: magic (8) + file version (4) + library major/minor (8) + "has grid offsets" (1), then
+  // the UUID as 36 ASCII characters (8-4-4-4-12 hex digits).
+  constexpr size_t kUuidAt = 21, kUuidLen = 36;
+  bool isUuid = b.size() >= kUuidAt + kUuidLen;
+  for (size_t i = 0; isUuid && i < kUuidLen; ++i) {
+    char c = b[kUuidAt + i];
+    bool dash = i == 8 || i == 13 || i == 18 || i == 23;
+    isUuid = dash ? c == '-' : std::isxdigit(static_cast<unsigned char>(c)) != 0;
+  }
+  if (!isUuid) throw std::runtime_error("unexpected OpenVDB stream header (archive UUID not found)");
+  std::string hex = hashBytes(b.substr(0, kUuidAt) + b.substr(kUuidAt + kUuidLen)).hex();
+  b.replace(kUuidAt, kUuidLen, hex.substr(0, 8) + "-" + hex.substr(8, 4) + "-" + hex.substr(12, 4) + "-" + hex.substr(16, 4) +
+                                   "-" + hex.substr(20, 12));
+  return b;
 }
 
 void serializeVolume(const Volume& v, ByteWriter& w) {

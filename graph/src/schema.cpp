@@ -74,7 +74,7 @@ Json graphSchema(const NodeRegistry& r) {
     Json iprops = Json::object();
     Json ireq = Json::array();
     for (auto& p : t->inputs) {
-      iprops[p.name] = {{"type", "string"}, {"pattern", "\\."}, {"description", p.type + ": " + p.doc}};
+      iprops[p.name] = {{"type", "string"}, {"pattern", "\\.|\\$\\{"}, {"description", p.type + ": " + p.doc}};
       if (!p.optional) ireq.push_back(p.name);
     }
     Json inputs = {{"type", "object"}, {"properties", iprops}, {"additionalProperties", false}};
@@ -95,7 +95,7 @@ Json graphSchema(const NodeRegistry& r) {
                {"required", Json::array({"type"})},
                {"properties", {{"type", {{"type", "string"}, {"description", "node type (`lodgraph nodes`); plugin types are allowed"}}}}},
                {"allOf", oneOf}};
-  Json nodeMap = {{"type", "object"}, {"propertyNames", {{"pattern", "^[A-Za-z0-9_-]+$"}}}, {"additionalProperties", {{"$ref", "#/definitions/node"}}}};
+  Json nodeMap = {{"type", "object"}, {"additionalProperties", {{"$ref", "#/definitions/node"}}}};
   Json schema = {
       {"$schema", "http://json-schema.org/draft-07/schema#"},
       {"$id", "https://lodgraph.dev/schemas/graph.schema.json"},

@@ -196,7 +196,12 @@ TEST(Cli, EveryExampleGraphValidates) {
   for (auto& e : fs::recursive_directory_iterator(std::string(LODGRAPH_SOURCE_DIR) + "/examples")) {
     if (e.path().string().size() < 11 || e.path().string().substr(e.path().string().size() - 11) != ".graph.json") continue;
     ++n;
-    auto r = cli("--plugin " + std::string(LODGRAPH_EXAMPLE_PLUGIN_DIR) + " validate " + e.path().string(), t.str(), false);
+    // Graphs that leave their input mesh to the caller (vars.input == "") are validated with a small mesh.
+    auto doc = nlohmann::json::parse(slurp(e.path().string()));
+    std::string extra;
+    if (doc.contains("vars") && doc["vars"].value("input", std::string("-")).empty())
+      extra = std::string(" --set input=") + LODGRAPH_SOURCE_DIR + "/examples/plugins/cube.obj";
+    auto r = cli("--plugin " + std::string(LODGRAPH_EXAMPLE_PLUGIN_DIR) + " validate " + e.path().string() + extra, t.str(), false);
     EXPECT_EQ(r.code, 0) << e.path() << ": " << r.err;
   }
   EXPECT_GT(n, 0);

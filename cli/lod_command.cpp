@@ -1,0 +1,82 @@
+#include "lod_command.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "default_graphs.hpp"  // generated: kDefaultLodGraph, kGenerateTreeGraph
+#include "lodgraph/lodgraph.hpp"
+
+namespace fs = std::filesystem;
+using namespace lodgraph;
+
+CLI::App* addLodCommand(CLI::App& app, LodCommand& c) {
+  auto* s = app.add_subcommand("lod", "Build a hybrid mesh + volume LoD chain of an asset (the main job)");
+  s->add_option("input", c.input, "Input mesh (.obj/.gltf/.glb/.ply); default: lodgraph's built-in procedural tree");
+  s->add_option("-o,--output", c.outDir, "Output directory")->required();
+  s->add_option("--levels", c.levels, "Number of levels (r_k = r0 * 2^k)")->check(CLI::Range(1, 32));
+  s->add_option("--resolution", c.resolution, "r0, the finest level's resolution in world units (default: from --voxels)")
+      ->check(CLI::PositiveNumber);
+  s->add_option("--voxels", c.voxels, "Without --resolution: voxels along the bounding box's longest side at level 0")
+      ->check(CLI::Range(2, 65536));
+  s->add_option("--graph", c.graphFile, "Use this chain graph instead of the built-in one (same variables)");
+  s->add_option("--set", c.sets, "Override another graph variable: name=value")->type_name("NAME=VALUE");
+  s->add_option("--log-json", c.logJson, "Write the run log as JSON")->type_name("FILE");
+  return s;
+}
+
+namespace {
+
+std::map<std::string, std::string> toMap(const std::vector<std::string>& sets) {
+  std::map<std::string, std::string> m;
+  for (auto& s : sets) {
+    auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0) throw Error(kExitUsage, "--set", "expected name=value, got '" + s + "'");
+    m[s.substr(0, eq)] = s.substr(eq + 1);
+  }
+  return m;
+}
+
+// Bounding box of an input mesh, through the same ReadMesh node the chain uses (cached).
+double longestSide(const std::string& input, const std::function<int(const Graph&)>&) {
+  std::string text = R"({"version": 1, "vars": {"input": ""}, "nodes": {
+      "read": {"type": "ReadMesh", "params": {"path": "${input}"}},
+      "info": {"type": "MeshInfo", "inputs": {"mesh": "read.mesh"}}}})";
+  Graph g = parseGraph(text, "", {{"input", input}});
+  RunOptions o;
+  o.writeOutputs = false;
+  Engine e(g, o);
+  e.run();
+  auto info = e.output("info", "info").as<Table>()->data;
+  double side = 0;
+  for (int i = 0; i < 3; ++i) side = std::max(side, info["bounds_max"][i].get<double>() - info["bounds_min"][i].get<double>());
+  if (!(side > 0)) throw InputError("the mesh has an empty bounding box", input);
+  return side;
+}
+
+}  // namespace
+
+int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& run) {
+  std::string input = c.input;
+  fs::path out = fs::absolute(c.outDir).lexically_normal();
+  if (input.empty()) {
+    // The embedded default asset: write lodgraph's procedural tree next to the LoDs, then use it.
+    Graph gen = parseGraph(kGenerateTreeGraph, "builtin:generate.graph.json", {{"out", (out / "asset").string()}});
+    if (int rc = run(gen)) return rc;
+    input = (out / "asset" / "tree.obj").string();
+  }
+  auto sets = toMap(c.sets);
+  sets["input"] = input;
+  sets["out"] = out.string();
+  sets["levels"] = std::to_string(c.levels);
+  double r0 = c.resolution;
+  if (r0 <= 0) r0 = longestSide(input, run) / c.voxels;
+  std::ostringstream rs;
+  rs.precision(17);
+  rs << r0;
+  sets["r0"] = rs.str();
+  std::fprintf(stderr, "lod: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", input.c_str(), out.c_str(), c.levels, rs.str().c_str());
+  Graph g = c.graphFile.empty() ? parseGraph(kDefaultLodGraph, "builtin:lod.graph.json", sets) : loadGraph(c.graphFile, sets);
+  return run(g);
+}

@@ -1,0 +1,21 @@
+// Voxelize node: ray-cast voxelization of sub-resolution geometry (paper Sec. 5.2, 5.3, Algorithm 1).
+// Outputs the VoxelHits replay record; VoxelAggregate turns it into the volume.
+#pragma once
+#include "lodgraph/data/facedata.hpp"
+#include "lodgraph/data/mesh.hpp"
+#include "lodgraph/node.hpp"
+#include "voxel/voxelize.hpp"
+
+namespace lodgraph {
+
+NodeType makeVoxelizeNodeType();
+
+// Which faces of the mesh are voxelized.
+enum class VoxelFaceSelection { All, SubResolution, Select };
+
+// Builds the triangle soup of the selected faces (face ids = mesh face indices). coverage / select may
+// be null (coverage then comes from the mesh's coverage property). Throws InputError on bad data.
+voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, const FaceData* coverage,
+                                   const FaceData* select);
+
+}  // namespace lodgraph

@@ -1,0 +1,231 @@
+// Benchmarks of the macro-surface simplification + pre-filtering (Loubet & Neyret 2017, Sec. 4.1/4.3).
+// Goal: <= 5 us per collapse per core including pre-filtering, side by side with meshoptimizer's
+// meshopt_simplify on the same mesh; replay >= 20x faster than the full simplification.
+//
+// Assets: oak_medium, spot (../shared/assets), oak_film (~280k triangles, LODGRAPH_BENCH_ASSETS or
+// <source>/../bench_assets). Variants: "all_macro" (every face macro: pure speed case) and "classified"
+// (macro flags from ClassifyMacroSurfaces at the same r; classification is not timed).
+// r = `rel` x bounding-box diagonal.
+#include <benchmark/benchmark.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "classify/MacroSurfaces.hpp"
+#include "io/ReadMesh.hpp"
+#include "simplify/simplify.hpp"
+#include "test_support.hpp"
+
+#ifdef LODGRAPH_HAVE_MESHOPTIMIZER
+#include <meshoptimizer.h>
+#endif
+
+using namespace lodgraph;
+namespace S = lodgraph::simplify;
+
+namespace {
+
+// Icosphere, 7 midpoint subdivisions (327,680 triangles), radius 1: a closed, fully macro surface.
+std::shared_ptr<Mesh> makeIcosphere(int levels) {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<OpenMesh::Vec3d> pts = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                                      {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<std::array<int, 3>> tris = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                          {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                          {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                          {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  for (auto& p : pts) p.normalize();
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<int, int>, int> mid;
+    auto midpoint = [&](int a, int b) {
+      auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      pts.push_back((pts[a] + pts[b]).normalized());
+      return mid[key] = int(pts.size()) - 1;
+    };
+    std::vector<std::array<int, 3>> nt;
+    for (auto& f : tris) {
+      int a = midpoint(f[0], f[1]), b = midpoint(f[1], f[2]), c = midpoint(f[2], f[0]);
+      nt.push_back({f[0], a, c}), nt.push_back({f[1], b, a}), nt.push_back({f[2], c, b}), nt.push_back({a, b, c});
+    }
+    tris.swap(nt);
+  }
+  auto m = std::make_shared<Mesh>();
+  std::vector<TriMesh::VertexHandle> vh;
+  for (auto& p : pts) vh.push_back(m->om.add_vertex(p));
+  for (auto& f : tris) m->addTriangle(vh[f[0]], vh[f[1]], vh[f[2]]);
+  return m;
+}
+
+std::string assetFile(int which) {
+  if (which == 0) return lodgraph::test::assetPath("oak_medium/oak_medium.obj");
+  if (which == 1) return lodgraph::test::assetPath("spot/spot_triangulated.obj");
+  const char* e = std::getenv("LODGRAPH_BENCH_ASSETS");
+  std::string dir = e ? e : std::string(LODGRAPH_SOURCE_DIR) + "/../bench_assets";
+  return dir + "/oak_film/oak_film.obj";
+}
+const char* assetName(int which) {
+  return which == 0 ? "oak_medium" : which == 1 ? "spot" : which == 2 ? "oak_film" : "icosphere7";
+}
+
+struct Case {
+  std::shared_ptr<Mesh> mesh;
+  double r = 0;
+  size_t macroFaces = 0;
+};
+
+// Cached per (asset, classified, rel) so that loading/classification is done once per run.
+const Case* getCase(int which, bool classified, double rel, benchmark::State& state) {
+  static std::map<std::tuple<int, bool, double>, std::unique_ptr<Case>> cache;
+  auto key = std::make_tuple(which, classified, rel);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second.get();
+  Interrupter intr;
+  auto c = std::make_unique<Case>();
+  if (which == 3) {
+    c->mesh = makeIcosphere(7);
+  } else {
+    const std::string path = assetFile(which);
+    if (!std::filesystem::exists(path)) {
+      state.SkipWithError(("missing asset " + path).c_str());
+      return nullptr;
+    }
+    c->mesh = std::make_shared<Mesh>(readMeshFile(path, io::BuildOptions{}, intr).mesh);
+  }
+  auto [lo, hi] = c->mesh->bounds();
+  c->r = rel * (hi - lo).norm();
+  std::vector<uint8_t> macro;
+  if (classified) macro = classify::classifyMacroSurfaces(*c->mesh, c->r, intr).macro;
+  for (auto f : c->mesh->om.faces()) {
+    const uint8_t m = classified ? macro[f.idx()] : 1;
+    c->mesh->om.property(c->mesh->macro, f) = m;
+    c->macroFaces += m;
+  }
+  return (cache[key] = std::move(c)).get();
+}
+
+void BM_Simplify(benchmark::State& state) {
+  const int which = int(state.range(0));
+  const bool classified = state.range(1) != 0;
+  const double rel = double(state.range(2)) * 1e-4;
+  const Case* c = getCase(which, classified, rel, state);
+  if (!c) return;
+  const bool qem = state.range(3) != 0;
+  state.SetLabel(std::string(assetName(which)) + (classified ? " classified" : " all_macro") + (qem ? " qem" : " volume"));
+  Interrupter intr;
+  S::Options o;
+  o.resolution = c->r;
+  o.placement = qem ? S::Placement::Qem : S::Placement::Volume;
+  S::Stats st;
+  for (auto _ : state) {
+    auto rec = S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
+    auto out = S::replayPrefilter(*rec, *c->mesh, intr);
+    benchmark::DoNotOptimize(out.get());
+  }
+  state.counters["faces_in"] = double(st.inputFaces);
+  state.counters["macro_faces"] = double(c->macroFaces);
+  state.counters["faces_out"] = double(st.outputFaces);
+  state.counters["collapses"] = double(st.collapses);
+  // Seconds per collapse (shown with an SI prefix, e.g. 3.1u = 3.1 us), whole node cost / collapses.
+  state.counters["s_per_collapse"] =
+      benchmark::Counter(double(st.collapses), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["s_per_face_in"] =
+      benchmark::Counter(double(st.inputFaces), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+
+// Replay of the record over the mesh's attributes, and its speed-up over one full simplification
+// (simplify + replay) timed in the same run.
+void BM_Replay(benchmark::State& state) {
+  const int which = int(state.range(0));
+  const bool classified = state.range(1) != 0;
+  const double rel = double(state.range(2)) * 1e-4;
+  const Case* c = getCase(which, classified, rel, state);
+  if (!c) return;
+  state.SetLabel(std::string(assetName(which)) + (classified ? " classified" : " all_macro"));
+  Interrupter intr;
+  S::Options o;
+  o.resolution = c->r;
+  double full = 1e30;
+  std::shared_ptr<CollapseRecord> rec;
+  for (int i = 0; i < 3; ++i) {
+    auto t0 = std::chrono::steady_clock::now();
+    rec = S::simplifyMacroSurfaces(*c->mesh, o, intr);
+    auto out = S::replayPrefilter(*rec, *c->mesh, intr);
+    benchmark::DoNotOptimize(out.get());
+    full = std::min(full, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  double best = 1e30;
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto out = S::replayPrefilter(*rec, *c->mesh, intr);
+    benchmark::DoNotOptimize(out.get());
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  state.counters["collapses"] = double(rec->ops.size());
+  state.counters["full_ms"] = full * 1e3;
+  state.counters["replay_ms"] = best * 1e3;
+  state.counters["speedup"] = full / best;
+}
+
+#ifdef LODGRAPH_HAVE_MESHOPTIMIZER
+// meshopt_simplify on the same mesh, asked for our output triangle count (all faces; no error bound).
+void BM_Meshopt(benchmark::State& state) {
+  const int which = int(state.range(0));
+  const double rel = double(state.range(2)) * 1e-4;
+  const Case* c = getCase(which, state.range(1) != 0, rel, state);
+  if (!c) return;
+  state.SetLabel(std::string(assetName(which)) + " meshopt_simplify");
+  Interrupter intr;
+  S::Options o;
+  o.resolution = c->r;
+  S::Stats st;
+  S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
+  const TriMesh& om = c->mesh->om;
+  std::vector<float> pos;
+  for (auto v : om.vertices())
+    for (int k = 0; k < 3; ++k) pos.push_back(float(om.point(v)[k]));
+  std::vector<unsigned> idx;
+  for (auto f : om.faces())
+    for (auto v : om.fv_range(f)) idx.push_back(unsigned(v.idx()));
+  std::vector<unsigned> dst(idx.size());
+  size_t outIdx = 0;
+  for (auto _ : state) {
+    outIdx = meshopt_simplify(dst.data(), idx.data(), idx.size(), pos.data(), om.n_vertices(), 12, st.outputFaces * 3,
+                              1.0f, 0, nullptr);
+    benchmark::DoNotOptimize(dst.data());
+  }
+  const double removed = double(idx.size() - outIdx) / 3.0;
+  state.counters["faces_in"] = double(om.n_faces());
+  state.counters["faces_out"] = double(outIdx / 3);
+  state.counters["collapses"] = removed / 2;  // an interior collapse removes two triangles
+  state.counters["s_per_collapse"] =
+      benchmark::Counter(removed / 2, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["s_per_face_in"] =
+      benchmark::Counter(double(om.n_faces()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+#endif
+
+// Args: asset (0 oak_medium, 1 spot, 2 oak_film, 3 icosphere7), classified (0/1), r in 1e-4 x bbox
+// diagonal, placement (0 volume = default, 1 qem; BM_Simplify only).
+void Args(benchmark::internal::Benchmark* b) {
+  b->Args({3, 0, 100, 0});
+  b->Args({1, 0, 300, 0});
+  b->Args({0, 0, 300, 0})->Args({0, 1, 100, 0});
+  b->Args({2, 0, 300, 0})->Args({2, 1, 50, 0});
+  b->Unit(benchmark::kMillisecond);
+}
+
+}  // namespace
+
+BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5);
+BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5);
+#ifdef LODGRAPH_HAVE_MESHOPTIMIZER
+BENCHMARK(BM_Meshopt)->Apply(Args)->MinTime(0.5);
+#endif

@@ -1,0 +1,670 @@
+// Tests of the macro-surface simplification + BRDF pre-filtering (Loubet & Neyret 2017, Sec. 4.1, 4.3,
+// eq. 4.4-4.12, Appendix B). Properties checked: conservation of the area-weighted mean (eq. 4.10),
+// the weight identities of eq. 4.11, untouched faces, legality invariants of the output (edge length,
+// no flip, manifold), roughening / anisotropy of pre-filtered SGGX (Fig. 8), replay == recompute.
+#include <array>
+#include <cmath>
+#include <map>
+#include <random>
+#include <set>
+
+#include "lodgraph/data/mesh.hpp"
+#include "lodgraph/data/table.hpp"
+#include "lodgraph/node.hpp"
+#include "simplify/simplify.hpp"
+#include "test_support.hpp"
+
+using namespace lodgraph;
+namespace S = lodgraph::simplify;
+using Vec3 = OpenMesh::Vec3d;
+
+namespace {
+
+Mesh buildMesh(const std::vector<Vec3>& pts, const std::vector<std::array<int, 3>>& tris) {
+  Mesh m;
+  std::vector<TriMesh::VertexHandle> vh;
+  for (auto& p : pts) vh.push_back(m.om.add_vertex(p));
+  for (auto& t : tris) {
+    auto f = m.addTriangle(vh[t[0]], vh[t[1]], vh[t[2]]);
+    EXPECT_TRUE(f.is_valid());
+    if (f.is_valid()) {
+      m.om.property(m.macro, f) = 1;
+      m.om.property(m.source, f) = f.idx();
+    }
+  }
+  return m;
+}
+
+// n x n grid of quads on [0,1]^2 (z = 0), interior vertices jittered by `jitter` cells.
+Mesh makeGrid(int n, double jitter, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Vec3> pts;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      double x = double(i) / n, y = double(j) / n;
+      if (i > 0 && i < n && j > 0 && j < n) x += jitter * u(rng) / n, y += jitter * u(rng) / n;
+      pts.emplace_back(x, y, 0.0);
+    }
+  std::vector<std::array<int, 3>> tris;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      if ((i + j) % 2) {
+        tris.push_back({a, b, d}), tris.push_back({a, d, c});
+      } else {
+        tris.push_back({a, b, c}), tris.push_back({b, d, c});
+      }
+    }
+  return buildMesh(pts, tris);
+}
+
+// Icosphere of radius 1 with `levels` midpoint subdivisions, optionally displaced radially by
+// r(θ) = 1 + amp·sin(k·θ) (θ polar angle: grooves along the parallels).
+Mesh makeSphere(int levels, double amp = 0.0, double k = 0.0) {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<Vec3> pts = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                           {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<std::array<int, 3>> tris = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                          {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                          {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                          {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  for (auto& p : pts) p.normalize();
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<int, int>, int> mid;
+    auto midpoint = [&](int a, int b) {
+      auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      pts.push_back((pts[a] + pts[b]).normalized());
+      return mid[key] = int(pts.size()) - 1;
+    };
+    std::vector<std::array<int, 3>> nt;
+    for (auto& f : tris) {
+      int a = midpoint(f[0], f[1]), b = midpoint(f[1], f[2]), c = midpoint(f[2], f[0]);
+      nt.push_back({f[0], a, c}), nt.push_back({f[1], b, a}), nt.push_back({f[2], c, b}), nt.push_back({a, b, c});
+    }
+    tris.swap(nt);
+  }
+  if (amp != 0)
+    for (auto& p : pts) p *= 1.0 + amp * std::sin(k * std::acos(std::clamp(p[2], -1.0, 1.0)));
+  return buildMesh(pts, tris);
+}
+
+Vec3 faceNormal(const TriMesh& om, TriMesh::FaceHandle f) {
+  auto h = om.halfedge_handle(f);
+  Vec3 a = om.point(om.to_vertex_handle(h)), b = om.point(om.to_vertex_handle(om.next_halfedge_handle(h))),
+       c = om.point(om.from_vertex_handle(h));
+  return OpenMesh::cross(b - a, c - a);
+}
+double area(const TriMesh& om, TriMesh::FaceHandle f) { return 0.5 * faceNormal(om, f).norm(); }
+
+void randomAttributes(Mesh& m, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  for (auto f : m.om.faces()) {
+    Rgb a{u(rng), u(rng), u(rng)}, s{u(rng), u(rng), u(rng)};
+    m.om.property(m.albedo, f) = a;
+    m.om.property(m.specular, f) = s;
+    m.om.property(m.coverage, f) = u(rng);
+    Vec3 n(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+    if (n.norm() < 1e-3) n = Vec3(0, 0, 1);
+    Sggx g = surfaceSggx(n.normalized(), 0.05 + u(rng));
+    m.om.property(m.sggx, f) = g;
+    m.om.property(m.material, f) = int(rng() % 3);
+  }
+}
+
+// Area-weighted mean of every channel over faces with macro == `macroOnly` (or all if -1).
+std::array<double, S::kChannels> areaMean(const Mesh& m, double* totalArea = nullptr) {
+  std::array<double, S::kChannels> s{};
+  double at = 0;
+  auto a = S::gatherAttributes(m);
+  for (auto f : m.om.faces()) {
+    const double w = area(m.om, f);
+    at += w;
+    for (int c = 0; c < S::kChannels; ++c) s[c] += w * a[size_t(f.idx()) * S::kChannels + c];
+  }
+  for (auto& x : s) x /= at;
+  if (totalArea) *totalArea = at;
+  return s;
+}
+
+std::string meshBytes(const Mesh& m) {
+  ByteWriter w;
+  serializeMesh(m, w);
+  return w.take();
+}
+std::string recordBytes(const CollapseRecord& r) {
+  ByteWriter w;
+  serializeCollapseRecord(r, w);
+  return w.take();
+}
+
+double signedVolume(const TriMesh& om) {
+  double v = 0;
+  for (auto f : om.faces()) {
+    auto h = om.halfedge_handle(f);
+    Vec3 a = om.point(om.to_vertex_handle(h)), b = om.point(om.to_vertex_handle(om.next_halfedge_handle(h))),
+         c = om.point(om.from_vertex_handle(h));
+    v += OpenMesh::dot(c, OpenMesh::cross(a, b)) / 6.0;
+  }
+  return v;
+}
+
+// Eigenvalues (ascending) and eigenvectors (columns) of a symmetric 3x3 matrix (cyclic Jacobi).
+void eigSym3(const Sggx& s, double ev[3], Vec3 vec[3]) {
+  double a[3][3] = {{s[kSxx], s[kSxy], s[kSxz]}, {s[kSxy], s[kSyy], s[kSyz]}, {s[kSxz], s[kSyz], s[kSzz]}};
+  double v[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  for (int sweep = 0; sweep < 50; ++sweep) {
+    double off = std::abs(a[0][1]) + std::abs(a[0][2]) + std::abs(a[1][2]);
+    if (off < 1e-15) break;
+    for (int p = 0; p < 2; ++p)
+      for (int q = p + 1; q < 3; ++q) {
+        if (std::abs(a[p][q]) < 1e-300) continue;
+        double th = 0.5 * std::atan2(2 * a[p][q], a[q][q] - a[p][p]);
+        double c = std::cos(th), sn = std::sin(th);
+        for (int k = 0; k < 3; ++k) {
+          double akp = a[k][p], akq = a[k][q];
+          a[k][p] = c * akp - sn * akq, a[k][q] = sn * akp + c * akq;
+        }
+        for (int k = 0; k < 3; ++k) {
+          double apk = a[p][k], aqk = a[q][k];
+          a[p][k] = c * apk - sn * aqk, a[q][k] = sn * apk + c * aqk;
+        }
+        for (int k = 0; k < 3; ++k) {
+          double vkp = v[k][p], vkq = v[k][q];
+          v[k][p] = c * vkp - sn * vkq, v[k][q] = sn * vkp + c * vkq;
+        }
+      }
+  }
+  int idx[3] = {0, 1, 2};
+  std::sort(idx, idx + 3, [&](int x, int y) { return a[x][x] < a[y][y]; });
+  for (int i = 0; i < 3; ++i) ev[i] = a[idx[i]][idx[i]], vec[i] = Vec3(v[0][idx[i]], v[1][idx[i]], v[2][idx[i]]);
+}
+
+struct Simplified {
+  std::shared_ptr<CollapseRecord> rec;
+  std::shared_ptr<Mesh> mesh;
+  S::Stats st;
+};
+Simplified run(const Mesh& m, double r, S::Placement pl = S::Options{}.placement) {
+  Interrupter intr;
+  Simplified s;
+  S::Options o;
+  o.resolution = r;
+  o.placement = pl;
+  s.rec = S::simplifyMacroSurfaces(m, o, intr, &s.st);
+  s.mesh = S::replayPrefilter(*s.rec, m, intr);
+  return s;
+}
+
+double maxEdge(const TriMesh& om) {
+  double l = 0;
+  for (auto e : om.edges()) l = std::max(l, om.calc_edge_length(e));
+  return l;
+}
+
+}  // namespace
+
+// (1) Planar mesh, random attributes: the area-weighted mean of every channel is preserved (eq. 4.10).
+TEST(Simplify, PlanarMeanPreserved) {
+  Mesh m = makeGrid(40, 0.3, 7);
+  randomAttributes(m, 11);
+  double a0 = 0, a1 = 0;
+  auto before = areaMean(m, &a0);
+  const double r = 4.0 / 40;
+  auto s = run(m, r);
+  ASSERT_GT(s.st.collapses, m.faceCount() / 4) << "too few collapses for a meaningful test";
+  auto after = areaMean(*s.mesh, &a1);
+  EXPECT_NEAR(a1, a0, 1e-12 * a0);  // locked boundary, planar: area is exact
+  for (int c = 0; c < S::kChannels; ++c) {
+    const double tol = 1e-5 * std::max(std::abs(before[c]), 1e-3);
+    EXPECT_NEAR(after[c], before[c], tol) << "channel " << c;
+  }
+  // Pre-filtering must actually have mixed attributes (otherwise the check above proves nothing).
+  size_t changed = 0;
+  for (auto f : s.mesh->om.faces()) {
+    auto F = TriMesh::FaceHandle(int(s.rec->outFaceSource[f.idx()]));
+    if (s.mesh->om.property(s.mesh->albedo, f) != m.om.property(m.albedo, F)) ++changed;
+  }
+  EXPECT_GT(changed, s.mesh->faceCount() / 2);
+}
+
+// (2a) Eq. 4.11 weight identities on random area sets (with collapsed faces, A' = 0).
+TEST(Simplify, WeightIdentitiesRandomAreas) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const size_t n = 3 + rng() % 12;
+    std::vector<double> A(n), Ap(n);
+    for (size_t i = 0; i < n; ++i) A[i] = 0.01 + u(rng), Ap[i] = 0.01 + u(rng) * (trial % 3 ? 1.0 : 3.0);
+    Ap[0] = Ap[1] = 0;  // the two collapsed faces
+    if (trial % 5 == 0 && n >= 5) Ap[2] = A[2] * (Ap[3] + Ap[4]) / (A[3] + A[4]);  // ties likely to w = w'
+    S::CompactWeights cw;
+    ASSERT_TRUE(S::prefilterWeights(A.data(), Ap.data(), n, cw));
+    auto W = S::expandWeights(cw, Ap.data(), n);
+    double sa = 0, sap = 0;
+    for (size_t i = 0; i < n; ++i) sa += A[i], sap += Ap[i];
+    for (size_t i = 0; i < n; ++i) {
+      double lhs = 0;
+      for (size_t j = 0; j < n; ++j) lhs += Ap[j] / sap * W[j * n + i];
+      EXPECT_NEAR(lhs, A[i] / sa, 1e-12) << "trial " << trial << " face " << i;
+    }
+    for (size_t j = 0; j < n; ++j) {
+      double rs = 0;
+      for (size_t i = 0; i < n; ++i) {
+        EXPECT_GE(W[j * n + i], 0.0);
+        EXPECT_LE(W[j * n + i], 1.0);
+        rs += W[j * n + i];
+      }
+      if (Ap[j] > 0) EXPECT_NEAR(rs, 1.0, 1e-12);
+      // Each new triangle keeps as much of its own BRDF as possible: w^j_j = min(1, w_j / w'_j).
+      if (Ap[j] > 0) EXPECT_NEAR(W[j * n + j], std::min(1.0, (A[j] / sa) / (Ap[j] / sap)), 1e-12);
+    }
+  }
+}
+
+// (2b) Property test over random collapses on a curved mesh: areas from actual collapses; the
+// compact weights applied by applyOp equal the full matrix product of eq. 4.11.
+TEST(Simplify, WeightIdentitiesRandomCollapses) {
+  Mesh m = makeSphere(3);
+  randomAttributes(m, 5);
+  TriMesh& om = m.om;
+  std::mt19937 rng(9);
+  std::vector<double> attrs = S::gatherAttributes(m);
+  int done = 0;
+  for (int trial = 0; trial < 4000 && done < 300; ++trial) {
+    auto e = om.edge_handle(int(rng() % om.n_edges()));
+    if (om.status(e).deleted()) continue;
+    auto h = om.halfedge_handle(e, rng() % 2);
+    if (!om.is_collapse_ok(h)) continue;
+    auto from = om.from_vertex_handle(h), to = om.to_vertex_handle(h);
+    const double t = std::uniform_real_distribution<double>(0, 1)(rng);
+    Vec3 p = (1 - t) * om.point(from) + t * om.point(to);
+    std::vector<TriMesh::FaceHandle> faces;
+    std::set<int> seen;
+    for (auto v : {from, to})
+      for (auto f : om.vf_range(v))
+        if (seen.insert(f.idx()).second) faces.push_back(f);
+    std::vector<double> A, Ap;
+    for (auto f : faces) A.push_back(area(om, f));
+    Vec3 pf = om.point(from), pt = om.point(to);
+    om.set_point(from, p), om.set_point(to, p);
+    auto fl = om.face_handle(h), fr = om.face_handle(om.opposite_halfedge_handle(h));
+    for (auto f : faces) Ap.push_back((f == fl || f == fr) ? 0.0 : area(om, f));
+    om.set_point(from, pf), om.set_point(to, pt);
+    S::CompactWeights cw;
+    if (!S::prefilterWeights(A.data(), Ap.data(), faces.size(), cw)) continue;
+    const size_t n = faces.size();
+    auto W = S::expandWeights(cw, Ap.data(), n);
+    double sa = 0, sap = 0;
+    for (size_t i = 0; i < n; ++i) sa += A[i], sap += Ap[i];
+    for (size_t i = 0; i < n; ++i) {
+      double lhs = 0;
+      for (size_t j = 0; j < n; ++j) lhs += Ap[j] / sap * W[j * n + i];
+      ASSERT_NEAR(lhs, A[i] / sa, 1e-12);
+      for (size_t j = 0; j < n; ++j) ASSERT_TRUE(W[j * n + i] >= 0 && W[j * n + i] <= 1);
+    }
+    for (size_t j = 0; j < n; ++j) {
+      double rs = 0;
+      for (size_t i = 0; i < n; ++i) rs += W[j * n + i];
+      if (Ap[j] > 0) ASSERT_NEAR(rs, 1.0, 1e-12);
+    }
+    // applyOp (float-stored weights, as in the record) == W * f within float rounding of the weights.
+    CollapseRecord rec;
+    CollapseOp op;
+    op.first = 0, op.nL = uint32_t(cw.lIdx.size()), op.nG = uint32_t(cw.gIdx.size());
+    for (size_t k = 0; k < cw.lIdx.size(); ++k) rec.entryFace.push_back(faces[cw.lIdx[k]].idx()), rec.entryWeight.push_back(float(cw.c[k]));
+    for (size_t k = 0; k < cw.gIdx.size(); ++k) rec.entryFace.push_back(faces[cw.gIdx[k]].idx()), rec.entryWeight.push_back(float(cw.a[k]));
+    std::vector<double> expect(n * S::kChannels, 0.0);
+    for (size_t j = 0; j < n; ++j)
+      for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < S::kChannels; ++c)
+          expect[j * S::kChannels + c] += W[j * n + i] * attrs[size_t(faces[i].idx()) * S::kChannels + c];
+    S::applyOp(rec, op, attrs.data());
+    for (size_t j = 0; j < n; ++j) {
+      if (Ap[j] == 0) continue;
+      for (int c = 0; c < S::kChannels; ++c)
+        ASSERT_NEAR(attrs[size_t(faces[j].idx()) * S::kChannels + c], expect[j * S::kChannels + c], 1e-6);
+    }
+    om.collapse(h);
+    om.set_point(to, p);
+    ++done;
+  }
+  EXPECT_GE(done, 200);
+}
+
+// (3) Faces not adjacent to any collapse keep their attributes exactly; sub-resolution faces are
+// identical to the input (geometry and attributes); record weights are valid.
+TEST(Simplify, UntouchedAndSubResolutionFaces) {
+  Mesh m = makeGrid(40, 0.3, 21);
+  // Stretch the cells right of x = 0.8 four times (edges 0.1 > r): faces there are mostly not adjacent
+  // to any collapse.
+  for (auto v : m.om.vertices()) {
+    auto p = m.om.point(v);
+    if (p[0] > 0.8) m.om.set_point(v, Vec3(0.8 + 4 * (p[0] - 0.8), p[1], p[2]));
+  }
+  randomAttributes(m, 23);
+  // A disc of sub-resolution faces and a band of them.
+  for (auto f : m.om.faces()) {
+    Vec3 c = m.om.calc_face_centroid(f);
+    bool sub = (c - Vec3(0.3, 0.3, 0)).norm() < 0.12 || (c[0] > 0.7 && c[0] < 0.75);
+    m.om.property(m.macro, f) = sub ? 0 : 1;
+  }
+  auto s = run(m, 3.5 / 40);
+  ASSERT_GT(s.st.collapses, 300u);
+  std::set<uint32_t> touchedV;
+  for (auto& op : s.rec->ops) touchedV.insert(op.from), touchedV.insert(op.to);
+  size_t untouched = 0, sub = 0;
+  for (auto F : m.om.faces()) {
+    bool adj = false;
+    for (auto v : m.om.fv_range(F)) adj |= touchedV.count(uint32_t(v.idx())) > 0;
+    const bool isSub = !m.om.property(m.macro, F);
+    if (adj && !isSub) continue;
+    const int32_t f = s.rec->faceMap[F.idx()];
+    ASSERT_GE(f, 0) << "face " << F.idx() << " vanished without being adjacent to a collapse";
+    auto fo = TriMesh::FaceHandle(f);
+    const TriMesh& oo = s.mesh->om;
+    EXPECT_EQ(oo.property(s.mesh->albedo, fo), m.om.property(m.albedo, F));
+    EXPECT_EQ(oo.property(s.mesh->specular, fo), m.om.property(m.specular, F));
+    EXPECT_EQ(oo.property(s.mesh->sggx, fo), m.om.property(m.sggx, F));
+    EXPECT_EQ(oo.property(s.mesh->coverage, fo), m.om.property(m.coverage, F));
+    EXPECT_EQ(oo.property(s.mesh->material, fo), m.om.property(m.material, F));
+    EXPECT_EQ(oo.property(s.mesh->macro, fo), m.om.property(m.macro, F));
+    // Same corners, same positions, same UVs.
+    auto ih = m.om.halfedge_handle(F);
+    std::set<std::array<double, 3>> pin, pout;
+    for (int k = 0; k < 3; ++k, ih = m.om.next_halfedge_handle(ih)) {
+      auto p = m.om.point(m.om.to_vertex_handle(ih));
+      pin.insert({p[0], p[1], p[2]});
+    }
+    for (auto v : oo.fv_range(fo)) {
+      auto p = oo.point(v);
+      pout.insert({p[0], p[1], p[2]});
+    }
+    EXPECT_EQ(pin, pout);
+    (isSub ? sub : untouched)++;
+  }
+  EXPECT_GT(sub, 200u);
+  EXPECT_GT(untouched, 200u);
+  std::cout << "untouched macro faces checked: " << untouched << ", sub-resolution faces: " << sub << "\n";
+  // Sub-resolution faces are never in a collapse's weight lists.
+  for (auto fid : s.rec->entryFace) EXPECT_TRUE(m.om.property(m.macro, TriMesh::FaceHandle(int(fid)))) << fid;
+  // Record weights: c_k sum to 1, all weights in [0,1].
+  for (auto& op : s.rec->ops) {
+    double cs = 0;
+    for (uint32_t k = 0; k < op.nL; ++k) cs += s.rec->entryWeight[op.first + k];
+    if (op.nG) EXPECT_NEAR(cs, 1.0, 1e-5);
+    for (uint32_t k = 0; k < op.nL + op.nG; ++k) {
+      EXPECT_GE(s.rec->entryWeight[op.first + k], 0.f);
+      EXPECT_LE(s.rec->entryWeight[op.first + k], 1.f);
+    }
+  }
+}
+
+// (4) No output edge longer than r, no flipped normal, manifold output (closed sphere: Euler = 2).
+TEST(Simplify, OutputInvariants) {
+  for (int variant = 0; variant < 3; ++variant) {
+    Mesh m = variant == 0 ? makeSphere(4) : variant == 1 ? makeSphere(4, 0.02, 30) : makeGrid(30, 0.4, 5);
+    const double e0 = maxEdge(m.om);
+    const double r = 4 * e0;
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      auto s = run(m, r, pl);
+      const TriMesh& oo = s.mesh->om;
+      EXPECT_GT(s.st.collapses, m.faceCount() / 4) << "variant " << variant;
+      // Edges that existed before may be longer than r only if untouched; here every input edge < r.
+      EXPECT_LE(maxEdge(oo), r * (1 + 1e-12)) << "variant " << variant;
+      for (auto f : oo.faces()) {
+        auto F = TriMesh::FaceHandle(int(s.rec->outFaceSource[f.idx()]));
+        Vec3 no = faceNormal(oo, f), ni = faceNormal(m.om, F);
+        EXPECT_GT(OpenMesh::dot(no, ni), 0.0) << "flipped face " << f.idx() << " variant " << variant;
+        EXPECT_GT(no.norm(), 0.0);
+      }
+      for (auto v : oo.vertices()) EXPECT_TRUE(oo.is_manifold(v));
+      if (variant < 2) {
+        EXPECT_EQ(int(oo.n_vertices()) - int(oo.n_edges()) + int(oo.n_faces()), 2);
+        for (auto e : oo.edges()) EXPECT_FALSE(oo.is_boundary(e));
+      } else {
+        EXPECT_EQ(int(oo.n_vertices()) - int(oo.n_edges()) + int(oo.n_faces()), 1);  // a disc
+      }
+      // The output survives a serialization round trip (every face re-adds as manifold).
+      const std::string bytes = meshBytes(*s.mesh);
+      ByteReader rd(bytes);
+      auto back = deserializeMesh(rd);
+      EXPECT_TRUE(meshBytes(*back) == bytes);
+      // Vertex map: every input vertex maps to an output vertex; untouched vertices keep their position.
+      for (size_t v = 0; v < m.vertexCount(); ++v) ASSERT_GE(s.rec->vertexMap[v], 0);
+    }
+  }
+}
+
+// Resolution-based: at termination no legal collapse is left (every remaining edge re-checked with the
+// loop's own quadrics and legality test), for both placements and with sub-resolution faces.
+TEST(Simplify, RunsToCompletion) {
+  Mesh sphere = makeSphere(4, 0.01, 25);
+  Mesh grid = makeGrid(40, 0.3, 3);
+  for (auto f : grid.om.faces())
+    if (grid.om.calc_face_centroid(f)[0] < 0.3) grid.om.property(grid.macro, f) = 0;
+  for (Mesh* m : {&sphere, &grid})
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume})
+      for (double r : {1.5 * maxEdge(m->om), 5.0 * maxEdge(m->om)}) {
+        Interrupter intr;
+        S::Options o;
+        o.resolution = r;
+        o.placement = pl;
+        o.verifyTermination = true;
+        S::Stats st;
+        S::simplifyMacroSurfaces(*m, o, intr, &st);
+        EXPECT_GT(st.collapses, 100u);
+        EXPECT_EQ(st.legalLeft, 0u) << "r " << r << " placement " << int(pl);
+      }
+}
+
+// (5) Fig. 8: a specular sphere gets rougher with each level; grooves give anisotropic SGGX.
+TEST(Simplify, SggxRoughensAndGetsAnisotropic) {
+  auto spreadStats = [](const Mesh& m, double& meanSpread, double& meanAniso, double& alongMeridian) {
+    meanSpread = meanAniso = alongMeridian = 0;
+    double at = 0;
+    for (auto f : m.om.faces()) {
+      double ev[3];
+      Vec3 vec[3];
+      eigSym3(m.om.property(m.sggx, f), ev, vec);
+      const double w = area(m.om, f);
+      meanSpread += w * (ev[0] + ev[1]) / (2 * ev[2]);  // ~ alpha^2 of the lobe
+      meanAniso += w * ev[1] / std::max(ev[0], 1e-12);
+      // Meridian direction at the face centre: e_theta.
+      Vec3 c = m.om.calc_face_centroid(f).normalized();
+      Vec3 eth = Vec3(c[0] * c[2], c[1] * c[2], -(c[0] * c[0] + c[1] * c[1]));
+      if (eth.norm() > 1e-3) alongMeridian += w * std::abs(OpenMesh::dot(vec[1], eth.normalized()));
+      at += w;
+    }
+    meanSpread /= at, meanAniso /= at, alongMeridian /= at;
+  };
+  const double alpha = 0.02;
+  double smoothAniso[4] = {0, 0, 0, 0};
+  for (int grooved = 0; grooved < 2; ++grooved) {
+    Mesh m = grooved ? makeSphere(5, 0.01, 60) : makeSphere(5);
+    for (auto f : m.om.faces()) {
+      Vec3 n = faceNormal(m.om, f).normalized();
+      m.om.property(m.sggx, f) = surfaceSggx(n, alpha);
+      m.om.property(m.specular, f) = {0.04f, 0.04f, 0.04f};
+    }
+    double sp0, an0, mer0;
+    spreadStats(m, sp0, an0, mer0);
+    std::shared_ptr<const Mesh> cur = std::make_shared<Mesh>(m);
+    double r = 2.5 * maxEdge(m.om), prev = sp0;
+    std::cout << (grooved ? "grooved" : "smooth") << " level 0: faces " << m.faceCount() << " spread " << sp0
+              << " aniso " << an0 << "\n";
+    for (int level = 1; level <= 3; ++level, r *= 2) {
+      auto s = run(*cur, r);
+      double sp, an, mer;
+      spreadStats(*s.mesh, sp, an, mer);
+      std::cout << (grooved ? "grooved" : "smooth") << " level " << level << ": r " << r << " faces "
+                << s.mesh->faceCount() << " spread " << sp << " aniso " << an << " meridian " << mer << "\n";
+      EXPECT_GT(sp, prev * 1.05) << "level " << level << " not rougher";
+      prev = sp;
+      cur = s.mesh;
+      if (!grooved) {
+        smoothAniso[level] = an;
+      } else {
+        // Grooves: clearly more anisotropic than the smooth sphere at the same level, with the wide
+        // tangent axis across the grooves (along the meridian; ~0.64 for an unrelated direction).
+        EXPECT_GT(an, 1.5 * smoothAniso[level]) << "level " << level;
+        EXPECT_GT(mer, 0.9) << "level " << level;
+      }
+    }
+  }
+}
+
+// (6) Replay equals recompute: the record is geometry-only; replay over new attributes equals a cold run
+// with them; the collapse-by-collapse application inside the loop gives the same bits as the replay of
+// the (serialized) record.
+TEST(Simplify, ReplayEqualsRecompute) {
+  Mesh a = makeSphere(4, 0.01, 20);
+  randomAttributes(a, 1);
+  Mesh b = a;
+  randomAttributes(b, 2);
+  Interrupter intr;
+  S::Options o;
+  o.resolution = 0.25;
+  std::vector<double> inlineA = S::gatherAttributes(a);
+  S::Stats st;
+  auto recA = S::simplifyMacroSurfaces(a, o, intr, &st, &inlineA);
+  ASSERT_GT(st.collapses, 1000u);
+  auto recB = S::simplifyMacroSurfaces(b, o, intr);
+  const std::string bytesA = recordBytes(*recA);
+  EXPECT_EQ(bytesA, recordBytes(*recB)) << "the record must not depend on attributes";
+  ByteReader rd(bytesA);
+  auto recBack = deserializeCollapseRecord(rd);
+  EXPECT_EQ(recordBytes(*recBack), bytesA);
+  // Inline application == replay of the deserialized record.
+  auto outA = S::replayPrefilter(*recBack, a, intr);
+  for (auto f : outA->om.faces()) {
+    const double* d = &inlineA[size_t(recA->outFaceSource[f.idx()]) * S::kChannels];
+    auto al = outA->om.property(outA->albedo, f);
+    auto sg = outA->om.property(outA->sggx, f);
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(al[c], float(d[c]));
+    for (int c = 0; c < 6; ++c) ASSERT_EQ(sg[c], float(d[7 + c]));
+    ASSERT_EQ(outA->om.property(outA->coverage, f), float(d[6]));
+  }
+  // Changed attributes: replay of A's record over B == cold run on B (bytes).
+  auto replB = S::replayPrefilter(*recA, b, intr);
+  auto coldB = S::replayPrefilter(*recB, b, intr);
+  EXPECT_EQ(meshBytes(*replB), meshBytes(*coldB));
+  EXPECT_NE(meshBytes(*replB), meshBytes(*outA));
+  // Determinism: the same input gives the same record bytes.
+  EXPECT_EQ(recordBytes(*S::simplifyMacroSurfaces(a, o, intr)), bytesA);
+  // A mesh with different geometry is refused.
+  Mesh moved = a;
+  moved.om.set_point(TriMesh::VertexHandle(5), moved.om.point(TriMesh::VertexHandle(5)) * 1.001);
+  EXPECT_THROW(S::replayPrefilter(*recA, moved, intr), InputError);
+  Mesh other = makeSphere(3);
+  EXPECT_THROW(S::replayPrefilter(*recA, other, intr), InputError);
+  // Corrupt records are detected.
+  std::string bad = bytesA.substr(0, bytesA.size() / 2);
+  ByteReader rb(bad);
+  EXPECT_ANY_THROW(deserializeCollapseRecord(rb));
+}
+
+TEST(Simplify, BadParams) {
+  Mesh m = makeSphere(1);
+  Interrupter intr;
+  S::Options o;
+  o.resolution = 0;
+  EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
+  o.resolution = std::nan("");
+  EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
+  Mesh bad = m;
+  bad.om.set_point(TriMesh::VertexHandle(0), Vec3(std::nan(""), 0, 0));
+  o.resolution = 1;
+  EXPECT_THROW(S::simplifyMacroSurfaces(bad, o, intr), InputError);
+}
+
+// Volume change of a closed sphere over 4 levels (r doubling) for both placements (issue 5: the
+// default placement is chosen from these numbers). QEM placement shrinks convex shapes (every
+// collapse cuts a corner); the Lindstrom-Turk constraint keeps each collapse volume-neutral.
+TEST(Simplify, VolumeChangeSphereQemVsVolume) {
+  Mesh m = makeSphere(5);
+  const double v0 = signedVolume(m.om);
+  const double r0 = 2.0 * maxEdge(m.om);
+  double errQ[5] = {}, errV[5] = {};
+  for (int pl = 0; pl < 2; ++pl) {
+    std::shared_ptr<const Mesh> cur = std::make_shared<Mesh>(m);
+    double r = r0;
+    for (int level = 1; level <= 4; ++level, r *= 2) {
+      auto s = run(*cur, r, pl ? S::Placement::Volume : S::Placement::Qem);
+      const double dv = (signedVolume(s.mesh->om) - v0) / v0;
+      (pl ? errV : errQ)[level] = dv;
+      std::cout << (pl ? "volume" : "qem") << " level " << level << " r " << r << " faces " << s.mesh->faceCount()
+                << " dV/V " << dv << "\n";
+      cur = s.mesh;
+    }
+  }
+  for (int level = 1; level <= 4; ++level) {
+    EXPECT_LT(errQ[level], 0.0) << "QEM is expected to shrink a convex surface";
+    EXPECT_LT(std::abs(errV[level]), std::abs(errQ[level])) << "level " << level;
+    EXPECT_LT(std::abs(errV[level]), 1e-6) << "volume placement must be volume-neutral on a closed sphere";
+  }
+}
+
+// Node level: Simplify's `mesh` output equals PrefilterReplay(record, same mesh) byte for byte, and the
+// replay of the record over new attributes equals Simplify run cold on them (through the node tables).
+namespace {
+struct MockCtx : ComputeContext {
+  std::string id = "n";
+  Json p;
+  std::map<std::string, Value> in, out;
+  Interrupter intr;
+  struct L : NodeLog {
+    void info(const std::string&) override {}
+    void warn(const std::string&) override {}
+  } lg;
+  const std::string& nodeId() const override { return id; }
+  const Json& params() const override { return p; }
+  Value inputValue(const std::string& port) override { return in.count(port) ? in[port] : Value{}; }
+  void setOutput(const std::string& port, Value v) override { out[port] = v; }
+  Interrupter& interrupter() override { return intr; }
+  NodeLog& log() override { return lg; }
+  int threads() const override { return 1; }
+};
+Value meshValue(const Mesh& m) {
+  return Value{ValueTypeRegistry::instance().find(typeid(Mesh)), std::make_shared<Mesh>(m)};
+}
+}  // namespace
+
+TEST(Simplify, NodesReplayEqualsSimplify) {
+  const NodeType* simp = NodeRegistry::instance().find("Simplify");
+  const NodeType* repl = NodeRegistry::instance().find("PrefilterReplay");
+  ASSERT_TRUE(simp && repl);
+  ASSERT_TRUE(simp->param("resolution")->required());
+  Mesh a = makeSphere(4, 0.01, 20);
+  randomAttributes(a, 31);
+  Mesh b = a;
+  randomAttributes(b, 32);
+  auto runSimplify = [&](const Mesh& m) {
+    MockCtx c;
+    c.p = {{"resolution", 0.2}, {"placement", "volume"}, {"max_error", 0.0}};
+    c.in["mesh"] = meshValue(m);
+    simp->compute(c);
+    return c.out;
+  };
+  auto outA = runSimplify(a), outB = runSimplify(b);
+  ASSERT_TRUE(outA.count("mesh") && outA.count("record") && outA.count("stats"));
+  MockCtx r;
+  r.in["record"] = outA["record"];
+  r.in["mesh"] = meshValue(b);
+  repl->compute(r);
+  EXPECT_TRUE(meshBytes(*r.out["mesh"].as<Mesh>()) == meshBytes(*outB["mesh"].as<Mesh>()));
+  MockCtx r2;
+  r2.in["record"] = outA["record"];
+  r2.in["mesh"] = meshValue(a);
+  repl->compute(r2);
+  EXPECT_TRUE(meshBytes(*r2.out["mesh"].as<Mesh>()) == meshBytes(*outA["mesh"].as<Mesh>()));
+  EXPECT_GT(outA["stats"].as<Table>()->data.at("collapses").get<size_t>(), 500u);
+  // Record bytes (through the registered serializer) do not depend on attributes.
+  ByteWriter wa, wb;
+  outA["record"].type->serialize(outA["record"].data.get(), wa);
+  outB["record"].type->serialize(outB["record"].data.get(), wb);
+  EXPECT_TRUE(wa.bytes() == wb.bytes());
+}

@@ -1,0 +1,412 @@
+// Voxelization by ray casting (paper Sec. 5.2, 5.3, Algorithm 1, Fig. 11): aliasing, expected Pocc
+// profile, alpha coverage, determinism, VDB round trip, replay.
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <openvdb/io/Stream.h>
+#include <tbb/global_control.h>
+
+#include "io/ReadMesh.hpp"
+#include "lodgraph/data/volume.hpp"
+#include "test_support.hpp"
+#include "voxel/ExportVdb.hpp"
+#include "voxel/Voxelize.hpp"
+#include "voxel/density_fit.hpp"
+#include "voxel/voxelize.hpp"
+
+using namespace lodgraph;
+using namespace lodgraph::voxel;
+
+namespace {
+
+TriangleSoup plane(double x0, double x1, double y0, double y1, double z, float coverage = 1.f) {
+  TriangleSoup s;
+  s.positions = {{float(x0), float(y0), float(z)}, {float(x1), float(y0), float(z)}, {float(x1), float(y1), float(z)},
+                 {float(x0), float(y1), float(z)}};
+  s.triangles = {{0, 1, 2}, {0, 2, 3}};
+  s.faceIds = {0, 1};
+  s.coverage = {coverage, coverage};
+  s.faceCount = 2;
+  return s;
+}
+
+double totalMass(const VoxelHits& h) {
+  double m = 0;
+  for (size_t v = 0; v < h.voxelCount(); ++v) m += double(h.hits[v]) / h.rays[v];
+  return m;
+}
+
+// Independent numerical integral of Algorithm 1 for an infinite plane at signed distance d (in voxel
+// sizes, r = 1) from the voxel centre: origin offset along the normal o = U(-1/2, 1/2) + 0.6·g with g a
+// standard normal truncated at 3; a uniform direction of length 1 crosses the plane at distance h
+// with probability max(0, 1 - |h|) / 2.
+double expectedPoccPlane(double d) {
+  const int nu = 400, ng = 1200;
+  double sum = 0, wsum = 0;
+  for (int i = 0; i < ng; ++i) {
+    double g = -3 + (i + 0.5) * 6.0 / ng, wg = std::exp(-0.5 * g * g);
+    for (int j = 0; j < nu; ++j) {
+      double u = -0.5 + (j + 0.5) / nu;
+      double h = d - (u + 0.6 * g);
+      sum += wg * std::max(0.0, 1 - std::abs(h)) / 2;
+    }
+    wsum += wg * nu;
+  }
+  return sum / wsum;
+}
+
+struct Stat {
+  double mean = 0, relStd = 0, relRange = 0;
+};
+Stat stats(const std::vector<double>& x) {
+  Stat s;
+  double lo = 1e300, hi = -1e300;
+  for (double v : x) {
+    s.mean += v;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  s.mean /= x.size();
+  double var = 0;
+  for (double v : x) var += (v - s.mean) * (v - s.mean);
+  s.relStd = std::sqrt(var / (x.size() - 1)) / s.mean;
+  s.relRange = (hi - lo) / s.mean;
+  return s;
+}
+
+}  // namespace
+
+TEST(Voxelize, CandidateSupportIsConservative) {
+  // A tiny triangle: every voxel with a possible hit must be a candidate. Check against brute force:
+  // voxels whose support box (centre ± (0.5 + 1.8 + 1) r) contains the triangle's centroid.
+  TriangleSoup s = plane(0.40, 0.45, 0.40, 0.45, 0.42);
+  Interrupter intr;
+  auto cand = candidateVoxels(s, 1.0, {0, 0, 0}, Sampling::Random, intr);
+  for (int x = -6; x <= 6; ++x)
+    for (int y = -6; y <= 6; ++y)
+      for (int z = -6; z <= 6; ++z) {
+        bool reach = std::abs(x + 0.5 - 0.42) <= 3.3 && std::abs(y + 0.5 - 0.42) <= 3.3 && std::abs(z + 0.5 - 0.42) <= 3.3;
+        bool in = std::binary_search(cand.begin(), cand.end(), std::array<int32_t, 3>{x, y, z});
+        if (reach) EXPECT_TRUE(in) << x << " " << y << " " << z;
+      }
+  EXPECT_EQ(cand.size(), 7u * 7u * 7u);  // sparse: exactly the 3-voxel dilation of one cell
+  // Every voxel with hits is a candidate by construction; with many rays the outer shell gets hits.
+  VoxelizeParams p;
+  p.voxelSize = 1.0;
+  p.rays = 200;
+  auto h = voxelize(s, p, intr);
+  for (auto& c : h.coords) EXPECT_TRUE(std::binary_search(cand.begin(), cand.end(), c));
+}
+
+TEST(Voxelize, ObjectSpaceAliasingFig11) {
+  // A thin plane translated by sub-voxel offsets in 16 steps: the total optical mass Σ Pocc is
+  // constant in expectation with Algorithm 1 (= area/2 for r = 1, from Σ_i D_i = const); the naive
+  // cube voxelization varies with the offset.
+  const int R = 400;
+  std::vector<double> ours, naive;
+  Interrupter intr;
+  for (int k = 0; k < 16; ++k) {
+    double z = 0.3 + k / 16.0;
+    auto s = plane(0, 16, 0, 16, z);
+    VoxelizeParams p;
+    p.voxelSize = 1.0;
+    p.rays = R;
+    p.seed = 11;
+    ours.push_back(totalMass(voxelize(s, p, intr)));
+    p.sampling = Sampling::Naive;
+    naive.push_back(totalMass(voxelize(s, p, intr)));
+  }
+  Stat a = stats(ours), b = stats(naive);
+  std::printf("aliasing: ours mean %.3f relstd %.4f range %.4f | naive mean %.3f relstd %.4f range %.4f\n", a.mean,
+              a.relStd, a.relRange, b.mean, b.relStd, b.relRange);
+  EXPECT_NEAR(a.mean / 128.0, 1.0, 0.01);  // area / 2
+  EXPECT_LT(a.relStd, 0.01);
+  EXPECT_LT(a.relRange, 0.03);  // Monte-Carlo noise (rel. sd ~0.45% at 400 rays) bounds the range
+  EXPECT_GT(b.relStd, 4 * a.relStd);
+  // The expected (noise-free) mass of Algorithm 1 per column is exactly constant in the offset.
+  std::vector<double> em;
+  for (int k = 0; k < 16; ++k) {
+    double m = 0;
+    for (int i = -6; i <= 6; ++i) m += expectedPoccPlane(k / 16.0 + i);
+    em.push_back(m);
+  }
+  Stat e = stats(em);
+  EXPECT_NEAR(e.mean, 0.5, 1e-4);
+  EXPECT_LT(e.relRange, 1e-4);
+}
+
+TEST(Voxelize, OpaquePlaneProfileMatchesExpectation) {
+  const int R = 400;
+  const double zp = 0.3;  // plane height; voxel k's centre is at k + 0.5
+  auto s = plane(0, 16, 0, 16, zp);
+  VoxelizeParams p;
+  p.voxelSize = 1.0;
+  p.rays = R;
+  p.seed = 3;
+  Interrupter intr;
+  auto h = voxelize(s, p, intr);
+  std::map<int, std::pair<double, int>> layer;  // z -> (Σ Pocc, voxels) over the central 4x4 columns
+  for (size_t v = 0; v < h.voxelCount(); ++v) {
+    auto c = h.coords[v];
+    if (c[0] < 6 || c[0] > 9 || c[1] < 6 || c[1] > 9) continue;
+    layer[c[2]].first += double(h.hits[v]) / h.rays[v];
+  }
+  int checked = 0;
+  for (int z = -4; z <= 4; ++z) {
+    double e = expectedPoccPlane(zp - (z + 0.5));
+    double m = layer.count(z) ? layer[z].first / 16.0 : 0.0;
+    double sd = std::sqrt(std::max(e * (1 - e), 1e-6) / (16.0 * R));
+    EXPECT_NEAR(m, e, 4 * sd + 1e-3) << "layer z=" << z;
+    std::printf("plane profile z=%d: measured %.4f expected %.4f\n", z, m, e);
+    if (e > 0.001) ++checked;
+  }
+  EXPECT_GE(checked, 5);
+  // Beyond the support nothing can be hit.
+  for (auto& c : h.coords) EXPECT_TRUE(c[2] >= -4 && c[2] <= 3) << c[2];
+}
+
+TEST(Voxelize, AlphaCoverageGivesPartialOcclusion) {
+  const int R = 400;
+  Interrupter intr;
+  VoxelizeParams p;
+  p.voxelSize = 1.0;
+  p.rays = R;
+  p.seed = 5;
+  double opaque = totalMass(voxelize(plane(0, 16, 0, 16, 0.4, 1.f), p, intr));
+  double half = totalMass(voxelize(plane(0, 16, 0, 16, 0.4, 0.5f), p, intr));
+  double leaf30 = totalMass(voxelize(plane(0, 16, 0, 16, 0.4, 0.3f), p, intr));
+  double none = totalMass(voxelize(plane(0, 16, 0, 16, 0.4, 0.f), p, intr));
+  std::printf("alpha: opaque %.3f  0.5 -> ratio %.4f  0.3 -> ratio %.4f\n", opaque, half / opaque, leaf30 / opaque);
+  EXPECT_NEAR(half / opaque, 0.5, 0.03);
+  EXPECT_NEAR(leaf30 / opaque, 0.3, 0.03);
+  EXPECT_EQ(none, 0.0);
+  // Two stacked 50% layers 0.2 r apart: independent per-face decisions occlude 1 − 0.5² of the rays
+  // that cross both. Compare against the same geometry with the layers merged into one opaque face set.
+  TriangleSoup two = plane(0, 16, 0, 16, 0.4, 0.5f);
+  TriangleSoup b = plane(0, 16, 0, 16, 0.6, 0.5f);
+  for (auto& t : b.triangles)
+    for (auto& v : t) v += 4;
+  two.positions.insert(two.positions.end(), b.positions.begin(), b.positions.end());
+  two.triangles.insert(two.triangles.end(), b.triangles.begin(), b.triangles.end());
+  two.faceIds = {0, 1, 2, 3};
+  two.coverage = {0.5f, 0.5f, 0.5f, 0.5f};
+  two.faceCount = 4;
+  double m2 = totalMass(voxelize(two, p, intr));
+  EXPECT_GT(m2, 1.3 * half);  // more than one layer, less than two opaque
+  EXPECT_LT(m2, 2.0 * half);
+}
+
+TEST(Voxelize, TraceModesAndAttributeSubset) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  Interrupter intr;
+  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
+  auto soup = buildVoxelSoup(rm.mesh, VoxelFaceSelection::All, nullptr, nullptr);
+  auto [lo, hi] = rm.mesh.bounds();
+  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  VoxelizeParams p;
+  p.voxelSize = ext / 24;
+  p.rays = 64;
+  p.trace = TraceMode::Intersect;
+  auto a = voxelize(soup, p, intr);
+  p.trace = TraceMode::Packet16;
+  auto pk = voxelize(soup, p, intr);
+  p.trace = TraceMode::OccludedThenIntersect;
+  auto b = voxelize(soup, p, intr);
+  ByteWriter wa, wb, wp;
+  serializeVoxelHits(a, wa);
+  serializeVoxelHits(b, wb);
+  serializeVoxelHits(pk, wp);
+  EXPECT_TRUE(wa.bytes() == wb.bytes()) << "occlusion + closest hit must equal closest hit for every ray";
+  EXPECT_TRUE(wa.bytes() == wp.bytes()) << "16-ray packets must equal single rays";
+  ASSERT_GT(a.voxelCount(), 100u);
+  // attribute_hits = 8: same rays, so the subset histogram is the first-8-hits sub-multiset of the full
+  // one; given a voxel's hits, the first 8 are a uniformly random subset (rays are i.i.d.), so the
+  // subset mean of any face attribute is unbiased. Check with the attribute "face id is even".
+  p.attributeHits = 8;
+  auto c = voxelize(soup, p, intr);
+  ASSERT_EQ(c.voxelCount(), b.voxelCount());
+  double sumDiff = 0, sumVar = 0;
+  for (size_t v = 0; v < b.voxelCount(); ++v) {
+    EXPECT_EQ(c.hits[v], b.hits[v]);
+    uint32_t n = 0;
+    double fullEven = 0, subEven = 0, fullN = 0;
+    for (uint32_t k = c.begin[v]; k < c.begin[v + 1]; ++k) {
+      n += c.counts[k];
+      subEven += (c.faces[k] % 2 == 0) * c.counts[k];
+      // sub-multiset
+      auto it = std::lower_bound(b.faces.begin() + b.begin[v], b.faces.begin() + b.begin[v + 1], c.faces[k]);
+      ASSERT_TRUE(it != b.faces.begin() + b.begin[v + 1] && *it == c.faces[k]);
+      EXPECT_LE(c.counts[k], b.counts[it - b.faces.begin()]);
+    }
+    for (uint32_t k = b.begin[v]; k < b.begin[v + 1]; ++k) {
+      fullN += b.counts[k];
+      fullEven += (b.faces[k] % 2 == 0) * b.counts[k];
+    }
+    EXPECT_EQ(n, std::min<uint32_t>(8, b.hits[v]));
+    double pf = fullEven / fullN;
+    sumDiff += subEven / n - pf;
+    // variance of a without-replacement sample mean
+    if (fullN > 1) sumVar += pf * (1 - pf) / n * (fullN - n) / (fullN - 1);
+  }
+  EXPECT_LT(std::abs(sumDiff), 4 * std::sqrt(sumVar) + 1e-9) << "subset attribute mean is biased";
+}
+
+TEST(Voxelize, DeterministicForThreadCountsAndReruns) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  Interrupter intr;
+  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
+  auto soup = buildVoxelSoup(rm.mesh, VoxelFaceSelection::All, nullptr, nullptr);
+  auto [lo, hi] = rm.mesh.bounds();
+  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  VoxelizeParams p;
+  p.voxelSize = ext / 32;
+  p.rays = 48;
+  p.seed = 99;
+  auto run = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    auto h = voxelize(soup, p, intr);
+    ByteWriter w;
+    serializeVoxelHits(h, w);
+    return w.take();
+  };
+  std::string one = run(1), two = run(2), again = run(2);
+  EXPECT_EQ(one, two);
+  EXPECT_EQ(two, again);
+  // Round trip of the record.
+  ByteReader r(two);
+  auto back = deserializeVoxelHits(r);
+  ByteWriter w2;
+  serializeVoxelHits(*back, w2);
+  EXPECT_EQ(w2.bytes(), two);
+  // A different seed gives a different record.
+  p.seed = 100;
+  EXPECT_NE(run(2), two);
+  // Corrupt data is rejected.
+  std::string bad = two;
+  bad.resize(bad.size() - 3);
+  ByteReader rb(bad);
+  EXPECT_THROW(deserializeVoxelHits(rb), std::runtime_error);
+}
+
+TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  Interrupter intr;
+  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
+  Mesh& mesh = rm.mesh;
+  auto [lo, hi] = mesh.bounds();
+  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  for (auto f : mesh.om.faces()) {
+    mesh.om.property(mesh.albedo, f) = {0.2f, 0.5f, 0.1f};
+    mesh.om.property(mesh.sggx, f) = surfaceSggx(mesh.om.calc_face_normal(f), 0.3);
+  }
+  VoxelizeParams p;
+  p.voxelSize = ext / 20;
+  p.rays = 64;
+  auto hits = voxelize(buildVoxelSoup(mesh, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  // Texture edit: new albedo on every other face.
+  Mesh edited = mesh;
+  for (auto f : edited.om.faces())
+    if (f.idx() % 2) edited.om.property(edited.albedo, f) = {0.9f, 0.1f, 0.3f};
+  AggregateParams ap;
+  auto replay = aggregateHits(hits, FaceAttributes::fromMesh(edited), ap, intr);
+  auto freshHits = voxelize(buildVoxelSoup(edited, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  auto fresh = aggregateHits(freshHits, FaceAttributes::fromMesh(edited), ap, intr);
+  int res = 20;
+  std::string vr = deterministicVdbBytes(*buildVolume(hits, replay, ap, "lin_rec709", res));
+  std::string vf = deterministicVdbBytes(*buildVolume(freshHits, fresh, ap, "lin_rec709", res));
+  EXPECT_TRUE(vr == vf) << "replayed and fresh .vdb bytes differ";
+  // The edit changed the albedo of some voxels (the replay is not a no-op).
+  auto orig = aggregateHits(hits, FaceAttributes::fromMesh(mesh), ap, intr);
+  size_t changed = 0;
+  for (size_t v = 0; v < orig.size(); ++v) changed += orig[v].albedo != replay[v].albedo;
+  EXPECT_GT(changed, orig.size() / 2);
+  // Mean albedo of a voxel is the hit-weighted face average: check one voxel by hand.
+  {
+    size_t v = hits.voxelCount() / 2;
+    double num = 0, den = 0;
+    for (uint32_t k = hits.begin[v]; k < hits.begin[v + 1]; ++k) {
+      num += hits.counts[k] * double(hits.faces[k] % 2 ? 0.9f : 0.2f);
+      den += hits.counts[k];
+    }
+    EXPECT_NEAR(replay[v].albedo[0], num / den, 1e-12);
+  }
+
+  // VDB round trip: write bytes, read back with OpenVDB, compare grids, transform, metadata.
+  auto vol = buildVolume(hits, replay, ap, "lin_rec709", res);
+  std::istringstream is(vr, std::ios_base::binary);
+  openvdb::io::Stream st(is);
+  auto grids = st.getGrids();
+  ASSERT_TRUE(grids);
+  ASSERT_EQ(grids->size(), vol->grids.size());
+  auto meta = st.getMetadata();
+  EXPECT_EQ(meta->metaValue<std::string>("color_space"), "lin_rec709");
+  EXPECT_EQ(meta->metaValue<int64_t>("rays_per_voxel"), 64);
+  for (auto& g : *grids) {
+    auto orig = vol->find(g->getName());
+    ASSERT_TRUE(orig) << g->getName();
+    EXPECT_EQ(g->activeVoxelCount(), hits.voxelCount());
+    EXPECT_TRUE(g->transform() == orig->transform());
+  }
+  auto dg = openvdb::gridPtrCast<openvdb::FloatGrid>(openvdb::findGridByName(*grids, "density"));
+  ASSERT_TRUE(dg);
+  EXPECT_EQ(dg->getGridClass(), openvdb::GRID_FOG_VOLUME);
+  auto ag = openvdb::gridPtrCast<openvdb::Vec3SGrid>(openvdb::findGridByName(*grids, "albedo"));
+  ASSERT_TRUE(ag);
+  auto da = dg->getConstAccessor();
+  auto aa = ag->getConstAccessor();
+  for (size_t v = 0; v < replay.size(); ++v) {
+    openvdb::Coord c(replay[v].coord[0], replay[v].coord[1], replay[v].coord[2]);
+    EXPECT_EQ(da.getValue(c), float(replay[v].fit.density));
+    EXPECT_EQ(aa.getValue(c)[1], float(replay[v].albedo[1]));
+    EXPECT_GT(da.getValue(c), 0.f);
+  }
+  // Voxel centres are at origin + (i + 1/2) r.
+  auto w = dg->transform().indexToWorld(openvdb::Coord(3, -2, 5));
+  EXPECT_NEAR(w[0], 3.5 * p.voxelSize, 1e-9);
+  EXPECT_NEAR(w[1], -1.5 * p.voxelSize, 1e-9);
+  // vdb_print loads the file.
+  test::TempDir tmp;
+  std::string path = tmp / "lod0.vdb";
+  {
+    FILE* f = std::fopen(path.c_str(), "wb");
+    ASSERT_TRUE(f);
+    std::fwrite(vr.data(), 1, vr.size(), f);
+    std::fclose(f);
+  }
+  std::string cmd = "vdb_print -l " + path + " > " + (tmp / "out.txt") + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(tmp / "out.txt");
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("density"), std::string::npos) << text;
+  EXPECT_NE(text.find("sggx_offdiag"), std::string::npos) << text;
+}
+
+TEST(Voxelize, BadInputThrows) {
+  Interrupter intr;
+  VoxelizeParams p;
+  p.voxelSize = 0;
+  EXPECT_THROW(voxelize(plane(0, 1, 0, 1, 0), p, intr), ParamError);
+  p.voxelSize = 1;
+  auto s = plane(0, 1, 0, 1, 0);
+  s.positions[0][0] = std::nanf("");
+  EXPECT_THROW(voxelize(s, p, intr), InputError);
+  s = plane(0, 1, 0, 1, 0);
+  s.triangles[0][1] = 17;
+  EXPECT_THROW(voxelize(s, p, intr), InputError);
+  Mesh m;
+  auto v0 = m.om.add_vertex({0, 0, 0}), v1 = m.om.add_vertex({1, 0, 0}), v2 = m.om.add_vertex({0, 1, 0});
+  m.addTriangle(v0, v1, v2);
+  FaceData cov;
+  cov.name = "coverage";
+  cov.values = {1.5f};
+  EXPECT_THROW(buildVoxelSoup(m, VoxelFaceSelection::All, &cov, nullptr), InputError);
+  cov.values = {0.5f, 0.5f};
+  EXPECT_THROW(buildVoxelSoup(m, VoxelFaceSelection::All, &cov, nullptr), InputError);
+  EXPECT_THROW(buildVoxelSoup(m, VoxelFaceSelection::Select, nullptr, nullptr), InputError);
+  m.om.property(m.macro, *m.om.faces().begin()) = 1;
+  EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::SubResolution, nullptr, nullptr).triangles.size(), 0u);
+  EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr).triangles.size(), 1u);
+}
