@@ -53,3 +53,7 @@ endif()
 if(LODGRAPH_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# The exported CMake package: install, then find_package(lodgraph) from a consumer project.
+add_test(NAME install_and_find_package COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 900)

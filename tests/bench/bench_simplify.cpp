@@ -19,7 +19,7 @@
 
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
-#include "simplify/simplify.hpp"
+#include "simplify/edge_collapse.hpp"
 #include "test_support.hpp"
 
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER

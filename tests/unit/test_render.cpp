@@ -44,7 +44,8 @@ void addQuad(Mesh& m, V3 p0, V3 a, V3 b, Rgb albedo = {0.5f, 0.5f, 0.5f}, float 
 // A box of n³ voxels of size h starting at the world origin (voxel i covers [i h, (i+1) h)),
 // constant density rho and SGGX S (Mitsuba order), albedo a.
 std::shared_ptr<Volume> boxVolume(int n, double h, float rho, S6 S = {1, 1, 1, 0, 0, 0}, openvdb::Vec3s a = openvdb::Vec3s(0.8f),
-                                  openvdb::Vec3d origin = openvdb::Vec3d(0.0)) {
+                                  openvdb::Vec3d origin = openvdb::Vec3d(0.0), std::array<int, 3> dims = {0, 0, 0}) {
+  if (dims[0] == 0) dims = {n, n, n};
   ensureOpenVdbInitialized();
   auto xf = openvdb::math::Transform::createLinearTransform(h);
   xf->postTranslate(origin + openvdb::Vec3d(0.5 * h));
@@ -52,9 +53,9 @@ std::shared_ptr<Volume> boxVolume(int n, double h, float rho, S6 S = {1, 1, 1, 0
   auto g = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
   auto o = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
   auto al = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j)
-      for (int k = 0; k < n; ++k) {
+  for (int i = 0; i < dims[0]; ++i)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int k = 0; k < dims[2]; ++k) {
         openvdb::Coord c(i, j, k);
         d->tree().setValue(c, rho);
         g->tree().setValue(c, openvdb::Vec3s(S[0], S[1], S[2]));
@@ -240,6 +241,45 @@ TEST(RenderCoverage, FlatSggxSlabHasSigmaEqualToAbsCos) {
     Camera cy = axisCamera({0, 0, 0}, {L, L, L}, {0, -1, 0}, 0.05);
     auto Ry = renderScene(nullptr, vol.get(), {cy}, coverageOnly(1), gIntr);
     EXPECT_NEAR(sum(Ry.coverage[0]), 0.0, 1e-9);
+  }
+}
+
+TEST(RenderCoverage, ObliqueViewThroughAFlatSlabUsesTheFullSggxMatrix) {
+  // Slab [0,3]×[0,0.6]×[0,0.4] of flat flakes n = (sin θ, 0, cos θ), seen along ω = (sin φ, 0, −cos φ):
+  // rays crossing top and bottom faces travel Lz / cos φ with σ = |ω·n| = |cos(θ + φ)|.
+  const double h = 0.1, Lz = 0.4, phi = 30.0 * M_PI / 180.0;
+  const float rho = 3.f;
+  Camera c;
+  c.dir = {std::sin(phi), 0, -std::cos(phi)};
+  c.up = {0, 1, 0};
+  c.right = {std::cos(phi), 0, std::sin(phi)};  // right = dir × up
+  c.center = {1.5, 0.3, 0.2};
+  c.pixelSize = 0.05;
+  c.width = 80;
+  c.height = 20;
+  for (double deg : {0.0, 40.0, -50.0, 1000.0}) {  // 1000: isotropic S = I
+    const bool iso = deg > 360;
+    const double th = deg * M_PI / 180.0;
+    const double nx = std::sin(th), nz = std::cos(th);
+    S6 S = iso ? S6{1, 1, 1, 0, 0, 0} : S6{nx * nx, 0, nz * nz, 0, nx * nz, 0};
+    auto vol = boxVolume(0, h, rho, S, openvdb::Vec3s(0.8f), openvdb::Vec3d(0.0), {30, 6, 4});
+    auto R = renderScene(nullptr, vol.get(), {c}, coverageOnly(1), gIntr);
+    const double sigma = iso ? 1.0 : std::abs(std::cos(th + phi));
+    const double expect = 1.0 - std::exp(-rho * Lz * sigma / std::cos(phi));
+    int checked = 0;
+    for (int y = 0; y < c.height; ++y)
+      for (int x = 0; x < c.width; ++x) {
+        // Pixel centre ray: o + t·dir with o on the plane through the camera centre.
+        const double pr = (x + 0.5 - 0.5 * c.width) * c.pixelSize, pu = (0.5 * c.height - y - 0.5) * c.pixelSize;
+        V3 o;
+        for (int k = 0; k < 3; ++k) o[k] = c.center[k] + c.right[k] * pr + c.up[k] * pu;
+        auto xAt = [&](double z) { return o[0] + (z - o[2]) / c.dir[2] * c.dir[0]; };
+        if (std::min(xAt(0), xAt(Lz)) > 0.2 && std::max(xAt(0), xAt(Lz)) < 2.8 && o[1] > 0.1 && o[1] < 0.5) {
+          EXPECT_NEAR(R.coverage[0].pixels[size_t(y) * c.width + x], expect, 1e-3) << deg << " deg";
+          ++checked;
+        }
+      }
+    EXPECT_GT(checked, 200);
   }
 }
 

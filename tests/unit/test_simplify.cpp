@@ -11,7 +11,7 @@
 #include "lodgraph/data/mesh.hpp"
 #include "lodgraph/data/table.hpp"
 #include "lodgraph/node.hpp"
-#include "simplify/simplify.hpp"
+#include "simplify/edge_collapse.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;

@@ -7,7 +7,7 @@
 #include <queue>
 
 #include "io/ReadMesh.hpp"
-#include "simplify/simplify.hpp"
+#include "simplify/edge_collapse.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;

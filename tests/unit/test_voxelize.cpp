@@ -15,7 +15,7 @@
 #include "voxel/ExportVdb.hpp"
 #include "voxel/Voxelize.hpp"
 #include "voxel/density_fit.hpp"
-#include "voxel/voxelize.hpp"
+#include "voxel/ray_voxelizer.hpp"
 
 using namespace lodgraph;
 using namespace lodgraph::voxel;

@@ -1,0 +1,100 @@
+// Shared data types: serialization round trips, determinism of the bytes the cache keys on.
+#include <openvdb/io/Stream.h>
+#include <openvdb/openvdb.h>
+
+#include <sstream>
+
+#include "lodgraph/lodgraph.hpp"
+#include "test_support.hpp"
+
+using namespace lodgraph;
+
+namespace {
+std::shared_ptr<Volume> sampleVolume() {
+  ensureOpenVdbInitialized();
+  auto v = std::make_shared<Volume>();
+  auto g = openvdb::FloatGrid::create(0.f);
+  g->setName("density");
+  g->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
+  for (int i = 0; i < 50; ++i) g->tree().setValue(openvdb::Coord(i, 2 * i, -i), float(i) * 0.5f);
+  v->grids.push_back(g);
+  v->metadata = {{"lod", 2}, {"resolution", 0.25}, {"color_space", "ACEScg"}};
+  return v;
+}
+}  // namespace
+
+TEST(Data, VolumeBytesAreDeterministicAndLoadable) {
+  auto v = sampleVolume();
+  std::string a = volumeToVdbBytes(*v), b = volumeToVdbBytes(*v);
+  EXPECT_EQ(a, b);  // OpenVDB's random archive UUID is replaced by a content-derived one
+  std::istringstream is(a, std::ios::binary);
+  openvdb::io::Stream s(is);
+  auto grids = s.getGrids();
+  ASSERT_EQ(grids->size(), 1u);
+  auto g = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[0]);
+  EXPECT_EQ(g->activeVoxelCount(), 50);  // setValue activates, even at the background value
+  EXPECT_FLOAT_EQ(g->tree().getValue(openvdb::Coord(10, 20, -10)), 5.f);
+  EXPECT_EQ(s.getMetadata()->metaValue<int64_t>("lod"), 2);
+  // And the serialized value round-trips to the same bytes.
+  ByteWriter w1, w2;
+  serializeVolume(*v, w1);
+  ByteReader r(w1.bytes());
+  auto back = deserializeVolume(r);
+  serializeVolume(*back, w2);
+  EXPECT_EQ(w1.bytes(), w2.bytes());
+}
+
+TEST(Data, MeshRoundTripKeepsCornersAndAttributes) {
+  Mesh m;
+  std::vector<TriMesh::VertexHandle> v;
+  for (int i = 0; i < 5; ++i) v.push_back(m.om.add_vertex({double(i % 3), double(i / 3), 0.1 * i}));
+  auto f0 = m.addTriangle(v[0], v[1], v[3]);
+  auto f1 = m.addTriangle(v[1], v[4], v[3]);
+  auto f2 = m.addTriangle(v[1], v[2], v[4]);
+  int k = 0;
+  for (auto f : {f0, f1, f2}) {
+    for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, {float(k++) * 0.1f, float(f.idx())});
+    m.om.property(m.albedo, f) = {0.1f * f.idx(), 0.2f, 0.3f};
+    m.om.property(m.macro, f) = uint8_t(f.idx() % 2);
+    m.om.property(m.source, f) = 100 + f.idx();
+  }
+  m.materials.push_back(Material{});
+  m.materials[0].name = "bark";
+  m.colorSpace = "ACEScg";
+  ByteWriter w;
+  serializeMesh(m, w);
+  ByteReader r(w.bytes());
+  auto back = deserializeMesh(r);
+  ASSERT_EQ(back->faceCount(), 3u);
+  for (auto f : back->om.faces()) {
+    auto fo = m.om.face_handle(f.idx());
+    auto ho = m.om.halfedge_handle(fo);
+    auto hb = back->om.halfedge_handle(f);
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_EQ(m.om.to_vertex_handle(ho).idx(), back->om.to_vertex_handle(hb).idx());
+      EXPECT_EQ(m.om.texcoord2D(ho), back->om.texcoord2D(hb));
+      ho = m.om.next_halfedge_handle(ho);
+      hb = back->om.next_halfedge_handle(hb);
+    }
+    EXPECT_EQ(back->om.property(back->albedo, f), m.om.property(m.albedo, fo));
+    EXPECT_EQ(back->om.property(back->macro, f), m.om.property(m.macro, fo));
+    EXPECT_EQ(back->om.property(back->source, f), m.om.property(m.source, fo));
+  }
+  EXPECT_EQ(back->materials, m.materials);
+  EXPECT_EQ(back->colorSpace, "ACEScg");
+  // Truncations are detected, never read past the end.
+  for (size_t n = 0; n < w.bytes().size(); n += 7) {
+    ByteReader tr(std::string_view(w.bytes()).substr(0, n));
+    EXPECT_ANY_THROW(deserializeMesh(tr)) << n;
+  }
+}
+
+TEST(Data, HasherSeparatesFieldsAndMatchesOneShot) {
+  Hasher a, b;
+  a.add(std::string_view("ab")).add(std::string_view("c"));
+  b.add(std::string_view("a")).add(std::string_view("bc"));
+  EXPECT_FALSE(a.digest() == b.digest());
+  EXPECT_EQ(hashBytes("hello").hex().size(), 32u);
+  EXPECT_EQ(Hash128::fromHex(hashBytes("hello").hex()), hashBytes("hello"));
+  EXPECT_FALSE(hashBytes("hello") == hashBytes("hellp"));
+}
