@@ -4,7 +4,7 @@
 #include "simplify/PrefilterReplay.hpp"
 
 #include "lodgraph/data/mesh.hpp"
-#include "simplify/simplify.hpp"
+#include "simplify/edge_collapse.hpp"
 
 namespace lodgraph {
 

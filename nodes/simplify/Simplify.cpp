@@ -8,7 +8,7 @@
 
 #include "lodgraph/data/mesh.hpp"
 #include "lodgraph/data/table.hpp"
-#include "simplify/simplify.hpp"
+#include "simplify/edge_collapse.hpp"
 
 namespace lodgraph {
 

@@ -2,7 +2,7 @@
 // Paper: Loubet & Neyret 2017, Sec. 4.1 (edge collapses, resolution-based, QEM priority, placement),
 // Sec. 4.3 (eq. 4.4-4.12: pre-filtering weights and linear filtering), Appendix B (proof of eq. 4.10).
 // See simplify.hpp for the policies (locking, legality, determinism).
-#include "simplify.hpp"
+#include "edge_collapse.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -4,7 +4,7 @@
 #include "lodgraph/data/facedata.hpp"
 #include "lodgraph/data/mesh.hpp"
 #include "lodgraph/node.hpp"
-#include "voxel/voxelize.hpp"
+#include "voxel/ray_voxelizer.hpp"
 
 namespace lodgraph {
 

@@ -1,6 +1,6 @@
 // Artifact-free voxelization by ray casting: paper Sec. 5.2 (Eq. 5.1), Sec. 5.3 (Algorithm 1) and the
 // naive cube baseline of Fig. 11(a). See voxelize.hpp for the sampling, alpha and determinism rules.
-#include "voxel/voxelize.hpp"
+#include "voxel/ray_voxelizer.hpp"
 
 #include <algorithm>
 #include <cmath>

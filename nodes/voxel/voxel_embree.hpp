@@ -7,7 +7,7 @@
 
 #include <embree3/rtcore.h>
 
-#include "voxel/voxelize.hpp"
+#include "voxel/ray_voxelizer.hpp"
 
 namespace lodgraph::voxel {
 
