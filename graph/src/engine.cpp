@@ -316,6 +316,7 @@ struct Engine::Impl {
   void process(size_t i) {
     auto& s = *st[i];
     std::lock_guard<std::mutex> lock(s.m);
+    if (s.done) throw ComputeError("internal: node scheduled twice");
     auto t0 = std::chrono::steady_clock::now();
     computeKey(i);
     bool hit = false;
@@ -405,8 +406,12 @@ struct Engine::Impl {
           if (--pending[c] == 0) launch(c);
       });
     };
+    // Collect the roots before launching any: running tasks decrement `pending`, and a node whose
+    // count they bring to zero is launched by them (scanning while launching would launch it twice).
+    std::vector<size_t> roots;
     for (size_t i = 0; i < N; ++i)
-      if (pending[i] == 0) launch(i);
+      if (pending[i] == 0) roots.push_back(i);
+    for (size_t i : roots) launch(i);
     tg.wait();
     if (!errors.empty()) {
       // Prefer a real failure over the cancellations it caused.

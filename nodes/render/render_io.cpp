@@ -120,10 +120,11 @@ std::string encodeDisplayPng(const Image& im, const DisplayOptions& opt) {
 
 Image decodeImage(const std::string& bytes, const std::string& extension) {
   OIIO::Filesystem::IOMemReader mem(bytes.data(), bytes.size());
-  OIIO::ImageSpec cfg;
-  cfg.attribute("oiio:ioproxy", OIIO::TypeDesc::PTR, &mem);
-  auto in = OIIO::ImageInput::open("mem." + extension, &cfg);
-  if (!in) throw InputError("cannot decode image: " + OIIO::geterror());
+  auto in = OIIO::ImageInput::create(extension);
+  if (!in) throw InputError("cannot decode image: no reader for ." + extension);
+  OIIO::ImageSpec s0;
+  if (!in->set_ioproxy(&mem) || !in->open("mem." + extension, s0))
+    throw InputError("cannot decode image: " + in->geterror());
   const OIIO::ImageSpec& s = in->spec();
   Image im;
   im.width = s.width;

@@ -426,3 +426,25 @@ TEST(Engine, MeshValuesRoundTripThroughTheDiskCache) {
   EXPECT_EQ(loaded.as<Mesh>()->faceCount(), 98u);
   EXPECT_DOUBLE_EQ(e2.output("area", "out").as<Table>()->data["value"].get<double>(), 49.0);
 }
+
+TEST(Engine, WideGraphsScheduleEveryNodeExactlyOnce) {
+  // Many cheap roots, their consumers later in topological order: a scheduler that scanned for
+  // roots while tasks already ran would see finished roots' consumers at zero and launch them twice.
+  const int n = 1500;
+  std::string text = R"({"version": 1, "nodes": {)";
+  for (int i = 0; i < n; ++i) {
+    std::string k = std::to_string(i);
+    text += (i ? "," : "") + std::string("\"a") + k + "\": {\"type\": \"TestNumber\", \"params\": {\"value\": " + k + "}}";
+    text += ",\"b" + k + "\": {\"type\": \"TestAdd\", \"inputs\": {\"a\": \"a" + k + ".out\"}}";
+  }
+  text += "}}";
+  Graph g = parseGraph(text, "");
+  for (int rep = 0; rep < 10; ++rep) {
+    RunOptions o;
+    o.threads = 2;
+    Engine e(g, o);
+    RunReport r = e.run();
+    ASSERT_EQ(r.computed(), 2 * n);
+    EXPECT_DOUBLE_EQ(e.output("b" + std::to_string(n - 1), "out").as<Table>()->data["value"].get<double>(), n - 1.0);
+  }
+}
