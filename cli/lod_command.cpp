@@ -1,5 +1,6 @@
 #include "lod_command.hpp"
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -22,7 +23,13 @@ CLI::App* addLodCommand(CLI::App& app, LodCommand& c) {
       ->check(CLI::Range(2, 65536));
   s->add_option("--graph", c.graphFile, "Use this chain graph instead of the built-in one (same variables)");
   s->add_option("--set", c.sets, "Override another graph variable: name=value")->type_name("NAME=VALUE");
-  s->add_option("--log-json", c.logJson, "Write the run log as JSON")->type_name("FILE");
+  s->add_option("--log-json", c.logJson, "Write the run log as JSON (default OUTDIR/run.json: per node cached/computed, "
+                                         "seconds, why; plus per-stage and per-level time sums and the wall time)")
+      ->type_name("FILE");
+  // The run log is the chain's timing record (manifest.json points to it): on by default.
+  s->callback([&c] {
+    if (c.logJson.empty()) c.logJson = (fs::path(c.outDir) / "run.json").string();
+  });
   return s;
 }
 
@@ -55,6 +62,42 @@ double longestSide(const std::string& input, const std::function<int(const Graph
   return side;
 }
 
+// Adds to the run log (written by the runner) the wall time of the chain run and the seconds of computed nodes
+// summed per stage (node type) and per level (repeat instance), so run.json answers "where did the time go".
+void addTimingSummary(const std::string& logPath, double wall, const std::string& input, double r0, int levels) {
+  Json j;
+  {
+    std::ifstream in(logPath);
+    if (!in) return;
+    try {
+      j = Json::parse(in);
+    } catch (const std::exception&) {
+      return;
+    }
+  }
+  if (!j.is_object() || !j.contains("nodes")) return;
+  Json stages = Json::object(), perLevel = Json::object();
+  double computedSeconds = 0;
+  for (auto& n : j["nodes"]) {
+    if (n.value("status", std::string()) != "computed") continue;  // cached nodes: load time only, not a stage cost
+    const double s = n.value("seconds", 0.0);
+    const std::string id = n.value("id", std::string());
+    const std::string type = n.value("type", std::string());
+    stages[type] = stages.value(type, 0.0) + s;
+    auto slash = id.find('/');
+    const std::string lvl = slash == std::string::npos ? std::string("top") : id.substr(0, slash);
+    perLevel[lvl] = perLevel.value(lvl, 0.0) + s;
+    computedSeconds += s;
+  }
+  j["lod"] = {{"input", input}, {"r0", r0}, {"levels", levels}, {"wall_seconds", wall},
+              {"node_seconds_sum", computedSeconds}, {"seconds_per_stage", stages}, {"seconds_per_level", perLevel}};
+  try {
+    writeFileAtomic(logPath, j.dump(2) + "\n");
+  } catch (const Error& e) {
+    std::fprintf(stderr, "warning: %s\n", e.located().c_str());
+  }
+}
+
 }  // namespace
 
 int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& run) {
@@ -78,5 +121,9 @@ int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& r
   sets["r0"] = rs.str();
   std::fprintf(stderr, "lod: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", input.c_str(), out.c_str(), c.levels, rs.str().c_str());
   Graph g = c.graphFile.empty() ? parseGraph(kDefaultLodGraph, "builtin:lod.graph.json", sets) : loadGraph(c.graphFile, sets);
-  return run(g);
+  auto t0 = std::chrono::steady_clock::now();
+  int rc = run(g);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!c.logJson.empty()) addTimingSummary(c.logJson, wall, input, r0, c.levels);
+  return rc;
 }

@@ -19,7 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "lodgraph/data/image.hpp"
-#include "render/render.hpp"
+#include "render/render_core.hpp"
 
 namespace lodgraph::render {
 

@@ -19,7 +19,7 @@
 
 #include "bake/bake.hpp"
 #include "io/ReadMesh.hpp"
-#include "render/render.hpp"
+#include "render/render_core.hpp"
 
 using namespace lodgraph;
 using namespace lodgraph::render;

@@ -8,7 +8,7 @@
 #include <tbb/global_control.h>
 
 #include "lodgraph/lodgraph.hpp"
-#include "render/render.hpp"
+#include "render/render_core.hpp"
 #include "render/render_io.hpp"
 #include "render/sggx.hpp"
 #include "test_support.hpp"

@@ -1,7 +1,7 @@
 // Renderer for appearance evaluation: Loubet & Neyret 2017, Sec. 6.3 (rendering LoDs: per-triangle
 // diffuse + SGGX specular surfaces, microflake volumes with SGGX phase functions) and Fig. 12
 // (image-space occlusion error). Model and approximations: see render.hpp.
-#include "render/render.hpp"
+#include "render/render_core.hpp"
 
 #include <algorithm>
 #include <atomic>

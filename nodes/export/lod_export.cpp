@@ -1,0 +1,125 @@
+// LoD chain outputs: Loubet & Neyret 2017 Sec. 6.2 (transition data) and Sec. 6.3 / Fig. 12 (storage).
+#include "export/lod_export.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+
+#include "lodgraph/error.hpp"
+
+namespace lodgraph::lodexport {
+
+std::vector<int32_t> subsetVertexMap(const Mesh& full, const std::vector<uint8_t>& keep, const Mesh& sub) {
+  if (keep.size() != full.faceCount())
+    throw ComputeError("subsetVertexMap: " + std::to_string(keep.size()) + " flags for " + std::to_string(full.faceCount()) + " faces");
+  std::vector<int32_t> map(full.vertexCount(), -1);
+  size_t j = 0;
+  for (auto f : full.om.faces()) {
+    if (!keep[size_t(f.idx())]) continue;
+    if (j >= sub.faceCount()) throw ComputeError("subsetVertexMap: the subset has fewer faces than kept faces");
+    TriMesh::FaceHandle g(int(j++));
+    TriMesh::VertexHandle fv[3];
+    int n = 0;
+    for (auto v : full.om.fv_range(f)) fv[n++] = v;
+    for (auto gv : sub.om.fv_range(g)) {
+      const auto& p = sub.om.point(gv);
+      int hit = -1;
+      for (int i = 0; i < 3 && hit < 0; ++i)
+        if (full.om.point(fv[i]) == p) hit = i;
+      if (hit < 0) throw ComputeError("subsetVertexMap: face " + std::to_string(j - 1) + " of the subset does not match face " +
+                                      std::to_string(f.idx()));
+      int32_t& m = map[size_t(fv[hit].idx())];
+      if (m < 0) m = gv.idx();  // a vertex split off a non-manifold edge keeps its first copy
+    }
+  }
+  if (j != sub.faceCount()) throw ComputeError("subsetVertexMap: the subset has more faces than kept faces");
+  return map;
+}
+
+namespace {
+
+float srgbEncode(float v) {
+  v = std::clamp(v, 0.f, 1.f);
+  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
+}
+float srgbDecode(float v) { return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f); }
+
+void appendf(std::string& s, const char* fmt, double a, double b, double c) {
+  char buf[128];
+  int n = std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  s.append(buf, size_t(n));
+}
+
+}  // namespace
+
+ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
+  if (levels < 2 || levels > 256) throw ParamError("albedo_levels", "must be in [2, 256]");
+  struct Group {
+    std::array<int, 3> q;
+    double spec[3] = {0, 0, 0};
+    double coverage = 0;
+    size_t faces = 0;
+  };
+  std::vector<Group> groups;
+  std::map<std::array<int, 3>, size_t> index;
+  std::vector<uint32_t> faceGroup(m.faceCount());
+  for (auto f : m.om.faces()) {
+    const Rgb& a = m.om.property(m.albedo, f);
+    std::array<int, 3> q;
+    for (int c = 0; c < 3; ++c) q[c] = int(std::lround(srgbEncode(a[c]) * float(levels - 1)));
+    auto [it, added] = index.emplace(q, groups.size());
+    if (added) groups.push_back({q});
+    Group& g = groups[it->second];
+    const Rgb& s = m.om.property(m.specular, f);
+    for (int c = 0; c < 3; ++c) g.spec[c] += s[c];
+    g.coverage += m.om.property(m.coverage, f);
+    ++g.faces;
+    faceGroup[size_t(f.idx())] = uint32_t(it->second);
+  }
+  auto name = [&](const Group& g) {
+    char buf[16];
+    int c[3];
+    for (int i = 0; i < 3; ++i) c[i] = int(std::lround(double(g.q[i]) * 255.0 / double(levels - 1)));
+    std::snprintf(buf, sizeof buf, "a_%02x%02x%02x", c[0], c[1], c[2]);
+    return std::string(buf);
+  };
+  ObjFiles out;
+  out.materials = groups.size();
+  std::string& mtl = out.mtl;
+  mtl = "# lodgraph ExportObj: one material per quantized albedo (" + std::to_string(levels) +
+        " sRGB steps per channel); Kd/Ks linear in working colour space " + (m.colorSpace.empty() ? std::string("(unknown)") : m.colorSpace) + "\n";
+  for (const Group& g : groups) {
+    mtl += "\nnewmtl " + name(g) + "\n";
+    float kd[3];
+    for (int c = 0; c < 3; ++c) kd[c] = srgbDecode(float(g.q[c]) / float(levels - 1));
+    appendf(mtl, "Kd %.6g %.6g %.6g\n", kd[0], kd[1], kd[2]);
+    const double n = double(g.faces);
+    appendf(mtl, "Ks %.6g %.6g %.6g\n", g.spec[0] / n, g.spec[1] / n, g.spec[2] / n);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "d %.6g\nillum 2\n", g.coverage / n);
+    mtl += buf;
+  }
+  std::string& obj = out.obj;
+  obj.reserve(m.vertexCount() * 40 + m.faceCount() * 30);
+  obj = "# lodgraph ExportObj: " + std::to_string(m.vertexCount()) + " vertices, " + std::to_string(m.faceCount()) +
+        " triangles, faces in the order of the LoD's PLY\nmtllib " + mtlFileName + "\n";
+  for (auto v : m.om.vertices()) {
+    const auto& p = m.om.point(v);
+    appendf(obj, "v %.9g %.9g %.9g\n", p[0], p[1], p[2]);
+  }
+  int64_t current = -1;
+  for (auto f : m.om.faces()) {
+    const uint32_t g = faceGroup[size_t(f.idx())];
+    if (int64_t(g) != current) {
+      obj += "usemtl " + name(groups[g]) + "\n";
+      current = g;
+    }
+    obj += "f";
+    for (auto v : m.om.fv_range(f)) obj += " " + std::to_string(v.idx() + 1);
+    obj += "\n";
+  }
+  return out;
+}
+
+}  // namespace lodgraph::lodexport
