@@ -297,3 +297,49 @@ TEST(SharedAssetsDetail, SpiderWindowsPathsAndBunnyWithoutUvs) {
   for (auto f : bn.mesh.om.faces()) ASSERT_EQ(bn.mesh.om.property(bn.mesh.material, f), -1);
   EXPECT_EQ(bn.stats.weldedVertices, 35947u);
 }
+
+// A binary glTF (.glb): header + JSON chunk + BIN chunk, written byte by byte here.
+TEST(GltfReader, BinaryGlbContainer) {
+  test::TempDir d;
+  std::string bin;
+  auto putf = [&](float f) { bin.append(reinterpret_cast<const char*>(&f), 4); };
+  for (float f : {0.f, 0.f, 0.f, 2.f, 0.f, 0.f, 0.f, 3.f, 0.f}) putf(f);
+  uint16_t idx[3] = {0, 1, 2};
+  bin.append(reinterpret_cast<const char*>(idx), 6);
+  while (bin.size() % 4) bin.push_back('\0');
+  std::string json = R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],
+    "nodes":[{"translation":[0,0,5],"mesh":0}],
+    "meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1}]}],
+    "buffers":[{"byteLength":)" + std::to_string(bin.size()) + R"(}],
+    "bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}],
+    "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[2,3,0]},
+      {"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}]})";
+  while (json.size() % 4) json.push_back(' ');
+  std::string glb;
+  auto put32 = [&](uint32_t v) { glb.append(reinterpret_cast<const char*>(&v), 4); };
+  glb += "glTF";
+  put32(2);
+  put32(uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  put32(uint32_t(json.size()));
+  glb += "JSON";
+  glb += json;
+  put32(uint32_t(bin.size()));
+  glb.append("BIN\0", 4);
+  glb += bin;
+  writeFile(d / "t.glb", glb);
+  Interrupter intr;
+  io::MeshSoup s = io::readGltf(d / "t.glb", intr);
+  ASSERT_EQ(s.trianglesRead(), 1u);
+  EXPECT_EQ(s.positions[s.corners[0].position], OpenMesh::Vec3d(0, 0, 5));
+  Mesh mesh = readDefault(d / "t.glb").mesh;
+  EXPECT_EQ(mesh.faceCount(), 1u);
+  EXPECT_NEAR(meshArea(mesh), 3.0, 1e-12);
+  // A truncated .glb is a clear input error naming the file.
+  writeFile(d / "cut.glb", glb.substr(0, glb.size() - 10));
+  try {
+    io::readGltf(d / "cut.glb", intr);
+    FAIL() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.where() + e.what()).find("cut.glb"), std::string::npos) << e.where() << " " << e.what();
+  }
+}
