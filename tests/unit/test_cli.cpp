@@ -8,6 +8,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 #include <thread>
 
@@ -201,6 +202,12 @@ TEST(Cli, EveryExampleGraphValidates) {
     std::string extra;
     if (doc.contains("vars") && doc["vars"].value("input", std::string("-")).empty())
       extra = std::string(" --set input=") + LODGRAPH_SOURCE_DIR + "/examples/plugins/cube.obj";
+    // Graphs whose default input is a shared asset need ../shared (always present in CI).
+    if (doc.contains("vars") && doc["vars"].value("input", std::string()).find("/shared/") != std::string::npos &&
+        !fs::exists(lodgraph::test::sharedDir())) {
+      std::cout << "[  SKIPPED ] " << e.path() << ": missing folder " << lodgraph::test::sharedDir() << "\n";
+      continue;
+    }
     auto r = cli("--plugin " + std::string(LODGRAPH_EXAMPLE_PLUGIN_DIR) + " validate " + e.path().string() + extra, t.str(), false);
     EXPECT_EQ(r.code, 0) << e.path() << ": " << r.err;
   }
