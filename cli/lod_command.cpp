@@ -46,7 +46,7 @@ std::map<std::string, std::string> toMap(const std::vector<std::string>& sets) {
 }
 
 // Bounding box of an input mesh, through the same ReadMesh node the chain uses (cached).
-double longestSide(const std::string& input, const std::function<int(const Graph&)>&) {
+double longestSide(const std::string& input) {
   std::string text = R"({"version": 1, "vars": {"input": ""}, "nodes": {
       "read": {"type": "ReadMesh", "params": {"path": "${input}"}},
       "info": {"type": "MeshInfo", "inputs": {"mesh": "read.mesh"}}}})";
@@ -114,7 +114,7 @@ int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& r
   sets["out"] = out.string();
   sets["levels"] = std::to_string(c.levels);
   double r0 = c.resolution;
-  if (r0 <= 0) r0 = longestSide(input, run) / c.voxels;
+  if (r0 <= 0) r0 = longestSide(input) / c.voxels;
   std::ostringstream rs;
   rs.precision(17);
   rs << r0;

@@ -10,11 +10,6 @@
 
 namespace lodgraph {
 
-std::string deterministicVdbBytes(const Volume& v) {
-  // volumeToVdbBytes already replaces OpenVDB's random archive UUID with a content-derived one.
-  return volumeToVdbBytes(v);
-}
-
 NodeType makeExportVdbNodeType() {
   NodeType t;
   t.name = "ExportVdb";
@@ -29,7 +24,7 @@ NodeType makeExportVdbNodeType() {
     std::string path = ctx.getString("path");
     if (path.empty()) throw ParamError("path", "must not be empty");
     auto fs = std::make_shared<FileSet>();
-    fs->files.push_back({path, deterministicVdbBytes(*vol)});
+    fs->files.push_back({path, volumeToVdbBytes(*vol)  /* deterministic: content-derived archive UUID */});
     ctx.output<FileSet>("files", std::shared_ptr<const FileSet>(std::move(fs)));
   };
   return t;

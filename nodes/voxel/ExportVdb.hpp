@@ -9,7 +9,4 @@
 namespace lodgraph {
 NodeType makeExportVdbNodeType();
 
-// volumeToVdbBytes with the archive UUID (OpenVDB writes a random one per write) replaced by one
-// derived from a hash of the other bytes, so the same volume always gives the same file bytes.
-std::string deterministicVdbBytes(const Volume& v);
 }

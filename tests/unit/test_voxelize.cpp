@@ -22,6 +22,20 @@ using namespace lodgraph::voxel;
 
 namespace {
 
+// oak_medium as read by ReadMesh, its voxelizer soup (all faces) and its bounding box's longest side.
+struct OakScene {
+  ReadMeshResult rm;
+  TriangleSoup soup;
+  double ext = 0;
+};
+OakScene loadOak(Interrupter& intr) {
+  OakScene o{readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr), {}, 0};
+  o.soup = buildVoxelSoup(o.rm.mesh, VoxelFaceSelection::All, nullptr, nullptr);
+  auto [lo, hi] = o.rm.mesh.bounds();
+  o.ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  return o;
+}
+
 TriangleSoup plane(double x0, double x1, double y0, double y1, double z, float coverage = 1.f) {
   TriangleSoup s;
   s.positions = {{float(x0), float(y0), float(z)}, {float(x1), float(y0), float(z)}, {float(x1), float(y1), float(z)},
@@ -202,10 +216,10 @@ TEST(Voxelize, AlphaCoverageGivesPartialOcclusion) {
 TEST(Voxelize, TraceModesAndAttributeSubset) {
   LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
   Interrupter intr;
-  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
-  auto soup = buildVoxelSoup(rm.mesh, VoxelFaceSelection::All, nullptr, nullptr);
-  auto [lo, hi] = rm.mesh.bounds();
-  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  OakScene oak = loadOak(intr);
+  auto& rm = oak.rm;
+  auto& soup = oak.soup;
+  const double ext = oak.ext;
   VoxelizeParams p;
   p.voxelSize = ext / 24;
   p.rays = 64;
@@ -257,10 +271,10 @@ TEST(Voxelize, TraceModesAndAttributeSubset) {
 TEST(Voxelize, DeterministicForThreadCountsAndReruns) {
   LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
   Interrupter intr;
-  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
-  auto soup = buildVoxelSoup(rm.mesh, VoxelFaceSelection::All, nullptr, nullptr);
-  auto [lo, hi] = rm.mesh.bounds();
-  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  OakScene oak = loadOak(intr);
+  auto& rm = oak.rm;
+  auto& soup = oak.soup;
+  const double ext = oak.ext;
   VoxelizeParams p;
   p.voxelSize = ext / 32;
   p.rays = 48;
@@ -315,8 +329,8 @@ TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
   auto freshHits = voxelize(buildVoxelSoup(edited, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
   auto fresh = aggregateHits(freshHits, FaceAttributes::fromMesh(edited), ap, intr);
   int res = 20;
-  std::string vr = deterministicVdbBytes(*buildVolume(hits, replay, ap, "lin_rec709", res));
-  std::string vf = deterministicVdbBytes(*buildVolume(freshHits, fresh, ap, "lin_rec709", res));
+  std::string vr = volumeToVdbBytes(*buildVolume(hits, replay, ap, "lin_rec709", res));
+  std::string vf = volumeToVdbBytes(*buildVolume(freshHits, fresh, ap, "lin_rec709", res));
   EXPECT_TRUE(vr == vf) << "replayed and fresh .vdb bytes differ";
   // The edit changed the albedo of some voxels (the replay is not a no-op).
   auto orig = aggregateHits(hits, FaceAttributes::fromMesh(mesh), ap, intr);
