@@ -23,6 +23,21 @@ if(LODGRAPH_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# --- fuzzing (issue 9): libFuzzer targets in tests/fuzz, clang only --------------------------------
+# cmake -S . -B build-fuzz -G Ninja -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DLODGRAPH_FUZZ=ON
+# Only the code under test is instrumented (coverage + ASan + UBSan; UBSan reports abort, so the
+# fuzzer records them as crashes): see tests/fuzz/CMakeLists.txt and tests/fuzz/README.md. Tests and
+# benchmarks are not built in a fuzz build.
+option(LODGRAPH_FUZZ "Build the libFuzzer targets (tests/fuzz; needs clang)" OFF)
+if(LODGRAPH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "LODGRAPH_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  set(LODGRAPH_BUILD_TESTS OFF CACHE BOOL "" FORCE)
+  set(LODGRAPH_BUILD_BENCH OFF CACHE BOOL "" FORCE)
+endif()
+# --- end fuzzing ---------------------------------------------------------------------------------
+
 include(GNUInstallDirs)
 
 # --- Dependencies (Debian 12 packages). Quirks documented in README. -----------------------------
@@ -36,6 +51,8 @@ find_package(embree 3 REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# meshoptimizer: the mesh-only baselines of the evaluation (nodes/eval) and the simplifier benchmark.
+find_package(meshoptimizer CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
@@ -51,7 +68,7 @@ foreach(_t OpenImageIO::OpenImageIO OpenImageIO::OpenImageIO_Util)
   endif()
 endforeach()
 
-set(LODGRAPH_PLUGIN_ABI 1)
+set(LODGRAPH_PLUGIN_ABI 2)  # 2: ComputeContext::cachedItem
 
 # --- graph/: the engine and the shared data types (never depends on nodes/) ---------------------
 file(GLOB LODGRAPH_GRAPH_SOURCES CONFIGURE_DEPENDS graph/src/*.cpp)
@@ -75,7 +92,7 @@ target_include_directories(lodgraph_nodes PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/lodgraph/nodes>)
 target_link_libraries(lodgraph_nodes
   PUBLIC lodgraph_graph
-  PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH)
+  PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH meshoptimizer::meshoptimizer)
 # tinygltf (libtinygltf-dev) is used header-only: nodes/io/gltf_reader.cpp compiles its implementation.
 set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
@@ -89,6 +106,12 @@ add_library(lodgraph::lodgraph ALIAS lodgraph)
 set(LODGRAPH_GEN_DIR ${CMAKE_BINARY_DIR}/generated)
 file(READ examples/tree/lod.graph.json LODGRAPH_DEFAULT_LOD_GRAPH)
 file(READ examples/tree/generate.graph.json LODGRAPH_GENERATE_TREE_GRAPH)
+# `lodgraph eval` (issue 8): examples/eval/eval.graph.json when present (the glob re-configures when it appears).
+file(GLOB LODGRAPH_EVAL_GRAPH CONFIGURE_DEPENDS examples/eval/eval.graph.json)
+if(LODGRAPH_EVAL_GRAPH)
+  file(READ examples/eval/eval.graph.json LODGRAPH_DEFAULT_EVAL_GRAPH)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS examples/eval/eval.graph.json)
+endif()
 configure_file(cli/default_graphs.hpp.in ${LODGRAPH_GEN_DIR}/default_graphs.hpp @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS examples/tree/lod.graph.json examples/tree/generate.graph.json)
 file(GLOB LODGRAPH_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp)
@@ -131,6 +154,12 @@ write_basic_package_version_file(${CMAKE_BINARY_DIR}/lodgraphConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/lodgraphConfig.cmake ${CMAKE_BINARY_DIR}/lodgraphConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/lodgraph)
+
+# --- fuzzing (issue 9): the targets ---------------------------------------------------------------
+if(LODGRAPH_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
+# --- end fuzzing ---------------------------------------------------------------------------------
 
 # --- tests -------------------------------------------------------------------------------------
 if(LODGRAPH_BUILD_TESTS)

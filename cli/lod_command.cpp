@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "default_graphs.hpp"  // generated: kDefaultLodGraph, kGenerateTreeGraph
+#include "command_common.hpp"
 #include "lodgraph/lodgraph.hpp"
 
 namespace fs = std::filesystem;
@@ -34,33 +35,6 @@ CLI::App* addLodCommand(CLI::App& app, LodCommand& c) {
 }
 
 namespace {
-
-std::map<std::string, std::string> toMap(const std::vector<std::string>& sets) {
-  std::map<std::string, std::string> m;
-  for (auto& s : sets) {
-    auto eq = s.find('=');
-    if (eq == std::string::npos || eq == 0) throw Error(kExitUsage, "--set", "expected name=value, got '" + s + "'");
-    m[s.substr(0, eq)] = s.substr(eq + 1);
-  }
-  return m;
-}
-
-// Bounding box of an input mesh, through the same ReadMesh node the chain uses (cached).
-double longestSide(const std::string& input) {
-  std::string text = R"({"version": 1, "vars": {"input": ""}, "nodes": {
-      "read": {"type": "ReadMesh", "params": {"path": "${input}"}},
-      "info": {"type": "MeshInfo", "inputs": {"mesh": "read.mesh"}}}})";
-  Graph g = parseGraph(text, "", {{"input", input}});
-  RunOptions o;
-  o.writeOutputs = false;
-  Engine e(g, o);
-  e.run();
-  auto info = e.output("info", "info").as<Table>()->data;
-  double side = 0;
-  for (int i = 0; i < 3; ++i) side = std::max(side, info["bounds_max"][i].get<double>() - info["bounds_min"][i].get<double>());
-  if (!(side > 0)) throw InputError("the mesh has an empty bounding box", input);
-  return side;
-}
 
 // Adds to the run log (written by the runner) the wall time of the chain run and the seconds of computed nodes
 // summed per stage (node type) and per level (repeat instance), so run.json answers "where did the time go".
@@ -109,12 +83,21 @@ int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& r
     if (int rc = run(gen)) return rc;
     input = (out / "asset" / "tree.obj").string();
   }
-  auto sets = toMap(c.sets);
+  auto sets = cli::setsToMap(c.sets);
   sets["input"] = input;
   sets["out"] = out.string();
   sets["levels"] = std::to_string(c.levels);
   double r0 = c.resolution;
-  if (r0 <= 0) r0 = longestSide(input) / c.voxels;
+  if (r0 <= 0) r0 = cli::assetLongestSide(input, c.cacheDir) / c.voxels;
+  else if (const double side = cli::assetLongestSide(input, c.cacheDir); side / r0 > 65536.0) {
+    // The same bound as --voxels (at most 65536 voxels along the longest side at level 0): refused
+    // before anything runs instead of building ~(side/r0)^2 voxels per level.
+    std::ostringstream m;
+    m.precision(6);
+    m << c.resolution << " gives " << side / r0 << " voxels along the input's longest side (" << side
+      << " world units) at level 0, more than 65536 (the --voxels limit): use a coarser --resolution";
+    throw Error(kExitUsage, "--resolution", m.str());
+  }
   std::ostringstream rs;
   rs.precision(17);
   rs << r0;

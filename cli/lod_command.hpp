@@ -19,6 +19,7 @@ struct LodCommand {
   std::string graphFile;  // another chain graph instead of the embedded one
   std::vector<std::string> sets;
   std::string logJson;
+  std::string cacheDir;  // the run's cache (set by main from --cache/--no-cache); empty: memory only
 };
 
 CLI::App* addLodCommand(CLI::App& app, LodCommand& cmd);

@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 
 #include "builtin.hpp"
+#include "eval_command.hpp"
 #include "lod_command.hpp"
 #include "lodgraph/lodgraph.hpp"
 
@@ -136,6 +137,8 @@ int main(int argc, char** argv) {
   CLI::App app{"lodgraph: hybrid mesh + volume levels of detail (Loubet & Neyret 2017) as a node graph.\n" +
                std::string(kExitHelp)};
   app.footer(kExitHelp);
+  // Usage errors are one line, like every other error ("error: <what>"), so scripts can grep them.
+  app.failure_message([](const CLI::App*, const CLI::Error& e) { return "error: " + std::string(e.what()) + " (see --help)\n"; });
   app.set_version_flag("--version", std::string("lodgraph ") + versionString());
   app.require_subcommand(1);
   std::vector<std::string> plugins;
@@ -178,7 +181,10 @@ int main(int argc, char** argv) {
   // lod: the main job
   LodCommand lod;
   auto* lodCmd = addLodCommand(app, lod);
-  for (auto* sc : {lodCmd}) {
+  // eval: the appearance evaluation (issue 8)
+  EvalCommand evalc;
+  auto* evalCmd = addEvalCommand(app, evalc);
+  for (auto* sc : {lodCmd, evalCmd}) {
     sc->add_option("--cache", cacheDir, "Cache directory (default $LODGRAPH_CACHE, else ~/.cache/lodgraph)")->type_name("DIR");
     sc->add_flag("--no-cache", noCache, "Do not read or write the on-disk cache");
     sc->add_option("--threads", threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 4096));
@@ -278,7 +284,17 @@ int main(int argc, char** argv) {
   }
   if (*lodCmd) {
     try {
+      lod.cacheDir = noCache ? std::string() : (cacheDir.empty() ? defaultCacheDir() : cacheDir);
       return runLodCommand(lod, [&](const Graph& g) { return runOne(g, lod.logJson); });
+    } catch (...) {
+      return reportError(std::current_exception(), nullptr);
+    }
+  }
+  if (*evalCmd) {
+    try {
+      evalc.quiet = quiet;
+      evalc.cacheDir = noCache ? std::string() : (cacheDir.empty() ? defaultCacheDir() : cacheDir);
+      return runEvalCommand(evalc, [&](const Graph& g) { return runOne(g, evalc.logJson); });
     } catch (...) {
       return reportError(std::current_exception(), nullptr);
     }

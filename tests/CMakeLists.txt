@@ -55,5 +55,11 @@ if(LODGRAPH_BUILD_BENCH)
 endif()
 
 # The exported CMake package: install, then find_package(lodgraph) from a consumer project.
+# Blender 3.4 loads lodgraph's .vdb (density + color grids) when blender is installed (not in CI).
+find_program(LODGRAPH_BLENDER blender)
+if(LODGRAPH_BLENDER)
+  add_test(NAME blender_loads_vdb COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tools/blender_check_vdb.sh ${LODGRAPH_BLENDER}
+    $<TARGET_FILE:lodgraph_cli> ${CMAKE_CURRENT_BINARY_DIR}/blender_check_vdb)
+endif()
 add_test(NAME install_and_find_package COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(install_and_find_package PROPERTIES TIMEOUT 900)

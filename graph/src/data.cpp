@@ -1,9 +1,15 @@
 // Shared data types: Mesh, Volume, Table, FileSet, Image and their serialization.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <sstream>
+#include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <openvdb/io/Stream.h>
 
@@ -140,22 +146,32 @@ void serializeMesh(const Mesh& m, ByteWriter& w) {
   // Vertices are written in index order; deleted elements must have been garbage collected.
   const TriMesh& om = m.om;
   w.u64(om.n_vertices());
-  for (auto v : om.vertices()) w.pod(om.point(v));
+  static_assert(sizeof(OpenMesh::Vec3d) == 3 * sizeof(double), "points are written as packed doubles");
+  if (om.n_vertices()) w.raw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));  // contiguous, index order
   w.u64(om.n_faces());
+  // One record per face, assembled locally and appended once (same bytes as field-by-field writes).
+  constexpr size_t kFaceRecord = 3 * (4 + sizeof(OpenMesh::Vec2f)) + 2 * sizeof(Rgb) + sizeof(Sggx) + 4 + 4 + 1 + 4;
+  char rec[kFaceRecord];
+  auto put = [](char*& p, const auto& v) {
+    std::memcpy(p, &v, sizeof v);
+    p += sizeof v;
+  };
   for (auto f : om.faces()) {
+    char* p = rec;
     auto h = om.halfedge_handle(f);
     for (int k = 0; k < 3; ++k) {
-      w.u32(uint32_t(om.to_vertex_handle(h).idx()));
-      w.pod(om.texcoord2D(h));
+      put(p, uint32_t(om.to_vertex_handle(h).idx()));
+      put(p, om.texcoord2D(h));
       h = om.next_halfedge_handle(h);
     }
-    w.pod(om.property(m.albedo, f));
-    w.pod(om.property(m.specular, f));
-    w.pod(om.property(m.sggx, f));
-    w.f32(om.property(m.coverage, f));
-    w.pod(om.property(m.material, f));
-    w.u8(om.property(m.macro, f));
-    w.pod(om.property(m.source, f));
+    put(p, om.property(m.albedo, f));
+    put(p, om.property(m.specular, f));
+    put(p, om.property(m.sggx, f));
+    put(p, float(om.property(m.coverage, f)));
+    put(p, int32_t(om.property(m.material, f)));
+    put(p, uint8_t(om.property(m.macro, f)));
+    put(p, int32_t(om.property(m.source, f)));
+    w.raw(rec, size_t(p - rec));
   }
 }
 
@@ -186,6 +202,8 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   for (uint64_t i = 0; i < nv; ++i) om.add_vertex(r.pod<OpenMesh::Vec3d>());
   uint64_t nf = r.u64();
   if (nf > r.remaining() / 40) throw std::runtime_error("corrupt mesh: face count");
+  // Edges: 3 per face at most, and V + F − χ ≈ V + F for the usual (genus-small) meshes; a hint only.
+  om.reserve(nv, std::min<uint64_t>(3 * nf, nv + nf), nf);
   for (uint64_t i = 0; i < nf; ++i) {
     uint32_t idx[3];
     OpenMesh::Vec2f uv[3];
@@ -196,7 +214,18 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
     }
     // Serialized meshes were valid OpenMesh meshes: faces are stored with the vertex that the face's
     // halfedge points to first, so re-adding them in order reproduces the same connectivity.
-    auto f = om.add_face(om.vertex_handle(idx[2]), om.vertex_handle(idx[0]), om.vertex_handle(idx[1]));
+    // add_face's preconditions are checked first (distinct vertices, each isolated or on the
+    // boundary, no directed edge already used): OpenMesh asserts on a corrupt face list instead of
+    // failing (found by fuzz_cache_entry).
+    const TriMesh::VertexHandle fv[3] = {om.vertex_handle(idx[2]), om.vertex_handle(idx[0]), om.vertex_handle(idx[1])};
+    bool addable = idx[0] != idx[1] && idx[1] != idx[2] && idx[0] != idx[2];
+    for (int k = 0; k < 3 && addable; ++k) {
+      if (!om.is_isolated(fv[k]) && !om.is_boundary(fv[k])) addable = false;
+      auto he = om.find_halfedge(fv[k], fv[(k + 1) % 3]);
+      if (he.is_valid() && !om.is_boundary(he)) addable = false;
+    }
+    if (!addable) throw std::runtime_error("corrupt mesh: face " + std::to_string(i) + " is not manifold");
+    auto f = om.add_face(fv[0], fv[1], fv[2]);
     if (!f.is_valid()) throw std::runtime_error("corrupt mesh: face " + std::to_string(i) + " is not manifold");
     // Restore per-corner UVs: find the halfedge pointing to idx[0].
     auto h = om.halfedge_handle(f);
@@ -282,7 +311,11 @@ void serializeVolume(const Volume& v, ByteWriter& w) {
 std::shared_ptr<const Volume> deserializeVolume(ByteReader& r) {
   ensureOpenVdbInitialized();
   auto v = std::make_shared<Volume>();
-  v->metadata = nlohmann::json::parse(r.str());
+  try {
+    v->metadata = nlohmann::json::parse(r.str());
+  } catch (const nlohmann::json::exception& e) {  // the documented failure is std::runtime_error
+    throw std::runtime_error(std::string("corrupt volume metadata: ") + e.what());
+  }
   std::string bytes = r.str();
   std::istringstream is(bytes, std::ios_base::binary);
   try {
@@ -301,10 +334,45 @@ void serializeTable(const Table& t, ByteWriter& w) {
   auto cbor = nlohmann::json::to_cbor(t.data);
   w.vec(cbor);
 }
+namespace {
+// nlohmann's CBOR reader recurses once per nesting level: a corrupt payload of nested arrays
+// (0x81 0x81 ...) would overflow the stack. This SAX pass refuses more than kMaxDepth levels
+// before the real parse (found by fuzz_cache_entry).
+struct CborDepthCheck : nlohmann::json_sax<nlohmann::json> {
+  static constexpr int kMaxDepth = 512;
+  int depth = 0;
+  bool tooDeep = false;
+  bool open() { return !(tooDeep = ++depth > kMaxDepth); }
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override { return open(); }
+  bool key(string_t&) override { return true; }
+  bool end_object() override { return --depth, true; }
+  bool start_array(std::size_t) override { return open(); }
+  bool end_array() override { return --depth, true; }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override { return false; }
+};
+}  // namespace
+
 std::shared_ptr<const Table> deserializeTable(ByteReader& r) {
   auto bytes = r.vec<uint8_t>();
   auto t = std::make_shared<Table>();
-  t->data = nlohmann::json::from_cbor(bytes);
+  CborDepthCheck depth;
+  if (!nlohmann::json::sax_parse(bytes, &depth, nlohmann::json::input_format_t::cbor))
+    throw std::runtime_error(depth.tooDeep ? "corrupt table: nested too deeply" : "corrupt table: bad CBOR");
+  try {
+    t->data = nlohmann::json::from_cbor(bytes);
+    // CBOR text strings are not checked for UTF-8 by from_cbor; dump() (memoryBytes, hashing,
+    // export) would throw later, so refuse them here (found by fuzz_cache_entry).
+    (void)t->data.dump();
+  } catch (const nlohmann::json::exception& e) {  // the documented failure is std::runtime_error
+    throw std::runtime_error(std::string("corrupt table: ") + e.what());
+  }
   return t;
 }
 
@@ -328,32 +396,66 @@ std::shared_ptr<const FileSet> deserializeFileSet(ByteReader& r) {
   return f;
 }
 
+// Output files: written to "<name>.tmp.<pid>.<n>" beside the destination, then renamed (atomic on
+// POSIX). Temp files a killed run left for the same destination (their pid is dead) are removed first,
+// so an interrupted run leaves nothing behind once the next run has written its outputs.
+namespace {
+void sweepOutputTemps(const std::filesystem::path& p) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const std::string prefix = p.filename().string() + ".tmp.";
+  fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::string name = it->path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    std::string rest = name.substr(prefix.size());
+    char* endp = nullptr;
+    long pid = std::strtol(rest.c_str(), &endp, 10);
+    if (pid <= 0 || *endp != '.' || pid == long(::getpid())) continue;
+    if (::kill(pid_t(pid), 0) == -1 && errno == ESRCH) {
+      std::error_code rc;
+      fs::remove(it->path(), rc);
+    }
+  }
+}
+}  // namespace
+
 bool writeFileAtomic(const std::string& path, const std::string& bytes) {
   namespace fs = std::filesystem;
   fs::path p(path);
   std::error_code ec;
   if (fs::exists(p, ec) && fs::is_regular_file(p, ec) && fs::file_size(p, ec) == bytes.size()) {
+    // Unchanged output: leave the file (and its mtime) alone. One sized read, not a char-by-char copy.
     std::ifstream in(p, std::ios::binary);
-    std::string cur((std::istreambuf_iterator<char>(in)), {});
-    if (cur == bytes) return false;
+    std::string cur(bytes.size(), '\0');
+    if (in.read(cur.data(), std::streamsize(cur.size())) && size_t(in.gcount()) == cur.size() && cur == bytes) return false;
   }
   if (p.has_parent_path()) {
     fs::create_directories(p.parent_path(), ec);
     if (ec) throw OutputError("cannot create directory: " + ec.message(), p.parent_path().string());
   }
+  sweepOutputTemps(p);
   static std::atomic<unsigned> counter{0};
   fs::path tmp = p;
   tmp += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw OutputError("cannot open for writing", tmp.string());
-    out.write(bytes.data(), std::streamsize(bytes.size()));
-    out.flush();
-    if (!out) {
-      out.close();
-      fs::remove(tmp, ec);
-      throw OutputError("write failed (disk full?)", path);
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw OutputError(std::string("cannot write: ") + std::strerror(errno), path);
+  size_t done = 0;
+  while (done < bytes.size()) {
+    ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0 && errno == EINTR) continue;
+    if (w < 0) {
+      int err = errno;
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw OutputError(std::string("write failed: ") + std::strerror(err), path);
     }
+    done += size_t(w);
+  }
+  if (::close(fd) != 0) {
+    int err = errno;
+    ::unlink(tmp.c_str());
+    throw OutputError(std::string("write failed: ") + std::strerror(err), path);
   }
   fs::rename(tmp, p, ec);
   if (ec) {

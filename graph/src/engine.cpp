@@ -39,9 +39,12 @@ const NodeRunRecord* RunReport::find(const std::string& id) const {
 Json RunReport::toJson() const {
   Json j;
   j["nodes"] = Json::array();
-  for (auto& r : nodes)
-    j["nodes"].push_back({{"id", r.id}, {"type", r.type}, {"status", r.status}, {"seconds", r.seconds},
-                          {"reason", r.reason}, {"key", r.key}, {"warnings", r.warnings}});
+  for (auto& r : nodes) {
+    Json n = {{"id", r.id},         {"type", r.type}, {"status", r.status},    {"seconds", r.seconds},
+              {"reason", r.reason}, {"key", r.key},   {"warnings", r.warnings}};
+    if (r.itemsCached || r.itemsComputed) n["items"] = {{"cached", r.itemsCached}, {"computed", r.itemsComputed}};
+    j["nodes"].push_back(std::move(n));
+  }
   j["written"] = written;
   j["unchanged"] = unchanged;
   j["warnings"] = warnings;
@@ -181,6 +184,28 @@ struct Engine::Impl {
     Interrupter& interrupter() override { return intr; }
     NodeLog& log() override { return logger; }
     int threads() const override { return e.opts.threads; }
+    std::vector<uint8_t> cachedItem(const Hash128& key,
+                                    const std::function<std::vector<uint8_t>()>& make) override {
+      const NodeType& t = *e.g.nodes[i].type;
+      Hasher h;
+      h.add(std::string_view("lodgraph-item-v1"));
+      h.add(std::string_view(t.name));
+      h.add(std::string_view(std::to_string(t.version)));
+      h.add(std::string_view(key.hex()));
+      Hash128 k = h.digest();
+      std::string warning;
+      if (auto bytes = e.cache.getItem(k, &warning)) {
+        std::lock_guard<std::mutex> lock(e.st[i]->wm);
+        e.st[i]->rec.itemsCached++;
+        return std::vector<uint8_t>(bytes->begin(), bytes->end());
+      }
+      if (!warning.empty()) logger.warn(warning);
+      std::vector<uint8_t> out = make();
+      e.cache.putItem(k, std::string_view(reinterpret_cast<const char*>(out.data()), out.size()));
+      std::lock_guard<std::mutex> lock(e.st[i]->wm);
+      e.st[i]->rec.itemsComputed++;
+      return out;
+    }
   };
 
   // The value on node i's input port (empty if unconnected).

@@ -31,6 +31,17 @@ struct Parser {
   const std::string& s;
   const VarMap& vars;
   size_t i = 0;
+  // Recursion depth of ternary()/unary(): a recursive-descent parser would otherwise overflow the
+  // stack on "((((...", "----..." or "a?b:c?d:..." thousands deep (found by fuzz_graph).
+  int depth = 0;
+  static constexpr int kMaxDepth = 256;
+  struct Nest {
+    Parser& p;
+    explicit Nest(Parser& q) : p(q) {
+      if (++p.depth > kMaxDepth) p.fail("expression nested more than " + std::to_string(kMaxDepth) + " levels deep");
+    }
+    ~Nest() { --p.depth; }
+  };
 
   [[noreturn]] void fail(const std::string& what) const {
     throw ExprError(what + " in '${" + s + "}' at column " + std::to_string(i + 1));
@@ -73,6 +84,7 @@ struct Parser {
     return v;
   }
   json ternary() {
+    Nest nest(*this);
     json c = orExpr();
     if (eat("?")) {
       json a = ternary();
@@ -152,6 +164,7 @@ struct Parser {
     }
   }
   json unary() {
+    Nest nest(*this);
     if (eat("-")) return mkNum(-num(unary(), "-"));
     if (eat("!")) return !truthy(unary());
     return power();

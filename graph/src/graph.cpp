@@ -90,6 +90,17 @@ struct Builder {
   }
 };
 
+// True if s is valid UTF-8 (nlohmann's own test: dump() throws type_error 316 otherwise). A --set
+// value with invalid UTF-8 escaped parseGraph as a nlohmann exception (found by fuzz_graph).
+bool validUtf8(const std::string& s) {
+  try {
+    (void)Json(s).dump();
+    return true;
+  } catch (const Json::type_error&) {
+    return false;
+  }
+}
+
 Json parseOverride(const std::string& v) {
   try {
     Json j = Json::parse(v);
@@ -223,19 +234,50 @@ Graph parseGraph(const std::string& text, const std::string& file, const std::ma
                  const NodeRegistry& registry) {
   Builder b;
   Json doc;
-  try {
-    doc = Json::parse(text);
-  } catch (const Json::parse_error& e) {
-    // Convert the byte offset into line:column.
-    size_t off = std::min<size_t>(e.byte ? e.byte - 1 : 0, text.size());
+  // "file:line:col" of a byte offset.
+  auto locate = [&](size_t off) {
+    off = std::min(off, text.size());
     int line = 1, col = 1;
     for (size_t i = 0; i < off; ++i) {
       if (text[i] == '\n') { ++line; col = 1; } else ++col;
     }
+    return (file.empty() ? std::string("<graph>") : file) + ":" + std::to_string(line) + ":" + std::to_string(col);
+  };
+  // Nesting is bounded before parsing: the document is copied and walked recursively later, and a
+  // graph never needs more than a few levels (100k '[' would overflow the stack).
+  {
+    constexpr int kMaxDepth = 256;
+    int depth = 0;
+    bool inString = false;
+    for (size_t i = 0; i < text.size(); ++i) {
+      char ch = text[i];
+      if (inString) {
+        if (ch == '\\') ++i;
+        else if (ch == '"') inString = false;
+      } else if (ch == '"') inString = true;
+      else if (ch == '[' || ch == '{') {
+        if (++depth > kMaxDepth)
+          throw ValidationError({{"", "malformed JSON at " + locate(i) + ": nesting deeper than " + std::to_string(kMaxDepth) + " levels"}}, file);
+      } else if (ch == ']' || ch == '}') --depth;
+    }
+  }
+  try {
+    doc = Json::parse(text);
+  } catch (const Json::parse_error& e) {
     std::string what = e.what();
     auto p = what.find("parse error");
-    std::string loc = (file.empty() ? std::string("<graph>") : file) + ":" + std::to_string(line) + ":" + std::to_string(col);
-    throw ValidationError({{"", "malformed JSON at " + loc + ": " + (p == std::string::npos ? what : what.substr(p))}}, file);
+    throw ValidationError({{"", "malformed JSON at " + locate(e.byte ? e.byte - 1 : 0) + ": " + (p == std::string::npos ? what : what.substr(p))}}, file);
+  } catch (const Json::exception& e) {
+    // E.g. out_of_range 406 "number overflow parsing '1e400'": no byte offset; locate the token.
+    std::string what = e.what();
+    size_t off = 0;
+    auto q1 = what.find('\''), q2 = what.rfind('\'');
+    if (q1 != std::string::npos && q2 > q1 + 1) {
+      auto at = text.find(what.substr(q1 + 1, q2 - q1 - 1));
+      if (at != std::string::npos) off = at;
+    }
+    auto p = what.find("] ");
+    throw ValidationError({{"", "malformed JSON at " + locate(off) + ": " + (p == std::string::npos ? what : what.substr(p + 2))}}, file);
   }
   if (!doc.is_object()) throw ValidationError({{"", "a graph file must be a JSON object"}}, file);
   static const std::set<std::string> topKeys = {"version", "vars", "nodes", "repeat", "description"};
@@ -264,6 +306,10 @@ Graph parseGraph(const std::string& text, const std::string& file, const std::ma
         for (auto& [n, x] : varsDoc.items()) names.push_back(n);
         b.err("/vars", "--set " + k + ": no variable '" + k + "' in the graph" + suggest(k, names) +
                            " (variables: " + listNames(names) + ")");
+        continue;
+      }
+      if (!validUtf8(v)) {
+        b.err("/vars/" + escapePtr(k), "--set " + k + ": the value is not valid UTF-8");
         continue;
       }
       merged[k] = parseOverride(v);
@@ -574,6 +620,8 @@ Graph parseGraph(const std::string& text, const std::string& file, const std::ma
 }
 
 Graph loadGraph(const std::string& path, const std::map<std::string, std::string>& overrides, const NodeRegistry& registry) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw ValidationError({{"", "cannot read graph file: it is a directory"}}, path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ValidationError({{"", "cannot read graph file"}}, path);
   std::stringstream ss;

@@ -15,6 +15,7 @@ Table bakeStatsTable(const bake::BakeResult& r, const color::ColorConfig& cfg) {
   t.data["samples"] = r.samples;
   t.data["min_face_samples"] = r.minFaceSamples;
   t.data["max_face_samples"] = r.maxFaceSamples;
+  t.data["items"] = r.items;
   t.data["working_colorspace"] = cfg.sceneLinear;
   t.data["ocio_config"] = cfg.source;
   double cov = 0;
@@ -46,7 +47,7 @@ bake::BakeOptions optionsFrom(const Json& p) {
 NodeType makeBakeAttributesNodeType() {
   NodeType t;
   t.name = "BakeAttributes";
-  t.version = 1;
+  t.version = 4;
   t.category = "bake";
   t.doc =
       "Bakes per-triangle diffuse albedo, specular albedo, SGGX matrix and alpha coverage from the mesh's "
@@ -54,7 +55,11 @@ NodeType makeBakeAttributesNodeType() {
       "footprint, from stratified sub-triangle samples looked up with OIIO's TextureSystem (filter "
       "derivatives = sample spacing, MIP-mapped, periodic wrap), colour textures converted to the OCIO "
       "config's scene_linear space per texel first; roughness α → S = n nᵀ + α²(I − n nᵀ) + εI; normal maps "
-      "pre-filtered into the SGGX (mean of per-sample S). Coverage is also output on its own port so "
+      "pre-filtered into the SGGX (normal maps are MIP-filtered as second moments E[v vᵀ], so the SGGX keeps "
+      "the normal spread inside each sample's footprint). Faces are baked in items (blocks of one material) "
+      "cached one by one in the run's cache, keyed by the material, the contents of the textures it reads and the "
+      "faces' positions and UVs: after an edit of one texture only the faces of the materials reading it are "
+      "re-baked. Coverage is also output on its own port so "
       "geometry-only consumers stay cached when only colours change.";
   t.inputs = {{"mesh", "Mesh", "mesh with materials and per-corner UVs (from ReadMesh)"}};
   t.outputs = {{"mesh", "Mesh", "the input mesh with per-face albedo, specular, sggx, coverage; colorSpace = working space"},
@@ -69,8 +74,11 @@ NodeType makeBakeAttributesNodeType() {
       intParam("min_samples", 1, 1, 65536, "samples per triangle",
                "Fewest sub-triangle samples per textured triangle (rounded up to a square n²). Default 1."),
       intParam("max_samples", 256, 1, 65536, "samples per triangle",
-               "Most sub-triangle samples per textured triangle (rounded down to n²); MIP filtering covers the "
-               "rest of large footprints. Default 256."),
+               "Most sub-triangle samples per textured triangle (rounded down to n²); each sample's MIP-filtered "
+               "lookup covers its share of a larger footprint (colours, alpha and normal-map moments are linear, "
+               "so they stay area averages). Default 256: 64 is 3.5x faster on oak_film but biases coverage (leaves "
+               "-2%; a striped leaf pair rendered against its alpha-tested reference: +4.5% coverage bias vs < 3% "
+               "at 256, tests/unit/test_render_node.cpp). Faces smaller than their footprint cap get fewer samples."),
       floatParam("samples_per_texel", 1.0, 0.0, 1024.0, "samples per texel",
                  "Sample density over the triangle's footprint in level-0 texels of its largest texture. Default 1.",
                  true),
@@ -101,13 +109,17 @@ NodeType makeBakeAttributesNodeType() {
   t.compute = [](ComputeContext& ctx) {
     auto mesh = ctx.requireInput<Mesh>("mesh");
     auto cfg = color::loadColorConfig(ctx.getString("ocio_config"));
-    bake::BakeResult r = bake::bakeAttributes(*mesh, *cfg, optionsFrom(ctx.params()), ctx.interrupter());
+    const bake::ItemCache items = [&ctx](const Hash128& key, const std::function<std::vector<uint8_t>()>& make) {
+      return ctx.cachedItem(key, make);
+    };
+    bake::BakeResult r = bake::bakeAttributes(*mesh, *cfg, optionsFrom(ctx.params()), ctx.interrupter(), &items);
     for (const auto& w : r.warnings) ctx.log().warn(w);
     for (const auto& x : r.textures)
       if (!x.missing)
         ctx.log().info(x.slot + " texture " + x.path + " (material '" + x.material + "'): " + x.colorSpace + " [" + x.reason + "]");
     ctx.log().info("baked " + std::to_string(r.mesh.faceCount()) + " faces with " + std::to_string(r.samples) +
-                   " samples; working colour space " + cfg->sceneLinear + " (" + cfg->source + ")");
+                   " samples (" + std::to_string(r.itemsBaked) + " of " + std::to_string(r.items) +
+                   " items baked, the others from the item cache); working colour space " + cfg->sceneLinear + " (" + cfg->source + ")");
     auto cov = std::make_shared<FaceData>();
     cov->name = "coverage";
     cov->components = 1;

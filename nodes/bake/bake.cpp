@@ -1,8 +1,11 @@
 // Per-triangle attribute baking: Loubet & Neyret 2017, Sec. 4.2 (per-triangle albedos and SGGX
 // from texture sampling). Method, weights and conventions: see bake.hpp.
+#include "common/image_check.hpp"
 #include "bake/bake.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -25,7 +28,9 @@ using OpenMesh::Vec3d;
 
 namespace {
 
-constexpr int kPrepVersion = 1;
+constexpr int kPrepVersion = 2;  // 2: normal maps prepared as second moments
+constexpr int kItemVersion = 3;        // bump when a face's baked values change for the same inputs (3: colour/SGGX items)
+constexpr size_t kItemFaces = 16384;   // faces per bake item (per-item cache granularity)
 
 OIIO::TextureSystem* textureSystem() {
   // One private texture system for the process, intentionally never destroyed (avoids OIIO's
@@ -47,6 +52,7 @@ struct Prepared {
   int width = 0, height = 0, channels = 0;  // prepared channels
   bool hasAlpha = false;                    // colour texture with a premultiplied alpha channel
   std::string space, reason;
+  Hash128 key;          // content key of the prepared texture (file bytes, kind, space, config)
 };
 
 std::string cacheDir() {
@@ -56,13 +62,18 @@ std::string cacheDir() {
 }
 
 // Reads, converts and MIP-maps one texture (or finds it prepared). kind Data keeps raw values.
+// normalMoments (normal maps): the prepared texture holds, per texel, the 6 second moments
+// (xx, yy, zz, xy, xz, yz) of the texel's unit tangent-space normal v = normalize(2c − 1) (z = √(1−x²−y²)
+// for 2-channel maps), so MIP filtering integrates E[v vᵀ] over a footprint exactly (linear), instead of
+// averaging the encoded normals, which would lose their spread.
 Prepared prepare(const std::string& path, color::TextureKind kind, const color::ColorConfig& cfg,
                  const std::string& explicitSpace, const std::string& hint, const std::string& paramName,
-                 const std::string& materialDesc, std::vector<std::string>& warnings) {
+                 const std::string& materialDesc, std::vector<std::string>& warnings, bool normalMoments = false) {
   Prepared p;
   p.source = path;
   OIIO::ImageSpec cfgHint;
   cfgHint.attribute("oiio:UnassociatedAlpha", 1);
+  io::checkImageFile(path);  // truncated / 0x0 PNGs: one located error, before libpng prints its own
   auto in = OIIO::ImageInput::open(path, &cfgHint);
   if (!in) {
     std::string e = OIIO::geterror();
@@ -83,6 +94,8 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
   if (kind == color::TextureKind::Color) {
     alpha = nin == 2 || nin >= 4;
     nout = alpha ? 4 : 3;
+  } else if (normalMoments) {
+    nout = 6;
   } else {
     nout = std::min(nin, 4);
   }
@@ -93,8 +106,10 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
 
   Hasher h;
   h.add(uint64_t(kPrepVersion)).add(hashFile(path)).add(uint64_t(kind == color::TextureKind::Color));
+  h.add(uint64_t(normalMoments ? 1 : 0));
   h.add(p.space).add(cfg.cacheId);
-  p.txPath = (fs::path(cacheDir()) / (h.digest().hex() + ".exr")).string();
+  p.key = h.digest();
+  p.txPath = (fs::path(cacheDir()) / (p.key.hex() + ".exr")).string();
   if (!fs::exists(p.txPath)) {
     OIIO::ImageBuf src(path, 0, 0, nullptr, &cfgHint);
     if (!src.read(0, 0, true, OIIO::TypeDesc::FLOAT)) {
@@ -114,6 +129,20 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
         if (nin <= 2) o[0] = o[1] = o[2] = r[0];
         else for (int c = 0; c < 3; ++c) o[c] = r[c];
         if (alpha) o[3] = nin == 2 ? r[1] : r[3];
+      } else if (normalMoments) {
+        const double x = 2.0 * r[0] - 1.0, y = nin >= 2 ? 2.0 * r[1] - 1.0 : 0.0;
+        double z = nin >= 3 ? 2.0 * r[2] - 1.0 : std::sqrt(std::max(0.0, 1.0 - x * x - y * y));
+        double vx = x, vy = y, len = std::sqrt(x * x + y * y + z * z);
+        if (len > 0) {
+          vx /= len;
+          vy /= len;
+          z /= len;
+        } else {
+          vx = vy = 0;
+          z = 1;
+        }
+        o[0] = float(vx * vx); o[1] = float(vy * vy); o[2] = float(z * z);
+        o[3] = float(vx * vy); o[4] = float(vx * z); o[5] = float(vy * z);
       } else {
         for (int c = 0; c < nout; ++c) o[c] = r[c];
       }
@@ -125,6 +154,10 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
           for (int c = 0; c < 3; ++c) px[i * 4 + c] *= px[i * 4 + 3];
     }
     OIIO::ImageSpec ls(spec.width, spec.height, nout, OIIO::TypeDesc::FLOAT);
+    if (normalMoments) {
+      ls.alpha_channel = -1;  // six data channels, no alpha semantics
+      ls.channelnames = {"m0", "m1", "m2", "m3", "m4", "m5"};  // EXR sorts channels by name: keep our order
+    }
     OIIO::ImageBuf lin(ls, px.data());
     OIIO::ImageSpec conf;
     conf.set_format(OIIO::TypeDesc::FLOAT);
@@ -132,7 +165,10 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
     conf.tile_height = 64;
     conf.attribute("wrapmodes", "periodic,periodic");
     conf.attribute("maketx:filtername", "box");
-    conf.attribute("compression", "zip");
+    // Uncompressed: float texels barely compress (zip: 16.8 -> 11.0 MB for a 1k RGB texture with its MIP
+    // chain) while deflate took 2.8x the whole write (0.70 vs 0.25 CPU-s) plus inflate on every tile load.
+    // Lossless either way, so the texel values (and every baked value) are the same.
+    conf.attribute("compression", "none");
     const std::string tmp = p.txPath + ".tmp" + std::to_string(std::hash<std::thread::id>()(std::this_thread::get_id())) + ".exr";
     if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, lin, tmp, conf)) {
       std::string e = OIIO::geterror();
@@ -163,14 +199,26 @@ struct FaceOut {
   Rgb albedo, specular;
   Sggx sggx;
   float coverage;
-  int samples;
+  int32_t samples;
 };
+static_assert(sizeof(FaceOut) == 56 && std::is_trivially_copyable_v<FaceOut>, "FaceOut is stored raw in bake items");
 
-inline void addS(double* S, const Vec3d& n, double a2, double w) {
-  for (int i = 0; i < 3; ++i) S[i] += w * (n[i] * n[i] + a2 * (1.0 - n[i] * n[i]));
-  S[3] += w * (1.0 - a2) * n[0] * n[1];
-  S[4] += w * (1.0 - a2) * n[0] * n[2];
-  S[5] += w * (1.0 - a2) * n[1] * n[2];
+// The two parts of a face's values, cached as separate items (see "Items" in bake.hpp): the colour part
+// reads the diffuse, specular and alpha maps; the SGGX part the roughness, normal and alpha maps (and the
+// diffuse map when it is the alpha source). Their sums are independent accumulators over the same samples,
+// so computing one part alone gives the same bytes as computing both.
+enum BakePart { kColourPart = 1, kSggxPart = 2, kBothParts = 3 };
+struct ColourOut {
+  Rgb albedo, specular;
+  float coverage;
+  int32_t samples;
+};
+static_assert(sizeof(ColourOut) == 32 && std::is_trivially_copyable_v<ColourOut>, "ColourOut is stored raw in bake items");
+
+// S += w · ((1 − α²) E[n nᵀ] + α² I)  (= w · E[S(n, α)], linear in the normal moments nn).
+inline void addS(double* S, const double* nn, double a2, double w) {
+  for (int i = 0; i < 3; ++i) S[i] += w * ((1.0 - a2) * nn[i] + a2);
+  for (int i = 3; i < 6; ++i) S[i] += w * (1.0 - a2) * nn[i];
 }
 
 }  // namespace
@@ -200,7 +248,8 @@ std::vector<std::string> usedTextureFiles(const Mesh& m) {
   return {files.begin(), files.end()};
 }
 
-BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const BakeOptions& opt, Interrupter& intr) {
+BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const BakeOptions& opt, Interrupter& intr,
+                          const ItemCache* cache) {
   if (opt.minSamples < 1 || opt.maxSamples < opt.minSamples)
     throw ParamError("max_samples", "need 1 <= min_samples <= max_samples");
   BakeResult R;
@@ -224,7 +273,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     const Material& mt = m.materials[i];
     const std::string desc = "'" + mt.name + "'" + (mt.location.empty() ? "" : " (" + mt.location + ")");
     auto get = [&](const TextureRef& t, color::TextureKind kind, const char* slot, const std::string& explicitSpace,
-                   const std::string& paramName) -> const Prepared* {
+                   const std::string& paramName, bool normalMoments = false) -> const Prepared* {
       if (t.path.empty()) return nullptr;
       TextureReport rep;
       rep.path = t.path;
@@ -239,12 +288,12 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
         R.textures.push_back(rep);
         return nullptr;
       }
-      auto key = std::make_tuple(t.path, int(kind), explicitSpace);
+      auto key = std::make_tuple(t.path, int(kind) + (normalMoments ? 16 : 0), explicitSpace);
       auto it = prepared.find(key);
       if (it == prepared.end()) {
         auto p = std::make_unique<Prepared>(
             prepare(t.path, kind, cfg, explicitSpace, kind == color::TextureKind::Color ? t.colorSpace : "",
-                    paramName, desc, R.warnings));
+                    paramName, desc, R.warnings, normalMoments));
         it = prepared.emplace(key, std::move(p)).first;
       }
       const Prepared* p = it->second.get();
@@ -270,7 +319,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     } else {
       T.alpha = get(mt.alphaMap, color::TextureKind::Data, "alpha", "", "");
     }
-    T.normal = get(mt.normalMap, color::TextureKind::Data, "normal", "", "");
+    T.normal = get(mt.normalMap, color::TextureKind::Data, "normal", "", "", true);
     for (const Prepared* p : {T.diffuse, T.specular, T.rough, T.alpha, T.normal})
       if (p) T.maxTexels = std::max(T.maxTexels, double(p->width) * p->height);
   }
@@ -278,13 +327,12 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   // Per-face work (independent per face: deterministic for any thread count).
   OIIO::TextureSystem* ts = textureSystem();
   const Material defaultMaterial;
-  std::vector<FaceOut> out(nf);
   std::atomic<bool> failed{false};
   std::mutex errMutex;
   std::string firstError;
   const double eps = opt.sggxEpsilon;
 
-  auto bakeFace = [&](size_t fi, OIIO::TextureSystem::Perthread* thr) {
+  auto bakeFace = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
     const auto fh = TriMesh::FaceHandle(int(fi));
     const int mi = m.om.property(m.material, fh);
     const bool hasMat = mi >= 0 && size_t(mi) < m.materials.size();
@@ -303,7 +351,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     Vec3d n = OpenMesh::cross(e1, e2);
     const double nl = n.norm();
     n = nl > 0 ? n / nl : Vec3d(0, 0, 1);
-    FaceOut& o = out[fi];
+    FaceOut o;
     const bool mask = mt.alphaCutoff >= 0;
     if (!T.any()) {
       for (int c = 0; c < 3; ++c) {
@@ -314,7 +362,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
       o.coverage = cov;
       o.sggx = surfaceSggx(n, mt.roughness, eps);
       o.samples = 0;
-      return;
+      return o;
     }
     const double du1 = uv[1][0] - uv[0][0], dv1 = uv[1][1] - uv[0][1];
     const double du2 = uv[2][0] - uv[0][0], dv2 = uv[2][1] - uv[0][1];
@@ -359,29 +407,31 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
         std::fill(res, res + nch, 0.f);
       }
     };
-    auto sample = [&](double b1, double b2) {
-      const float u = float(uv[0][0] + b1 * du1 + b2 * du2);
-      const float v = float(uv[0][1] + b1 * dv1 + b2 * dv2);
-      const float s = u, t = 1.f - v;
-      float d[4] = {1, 1, 1, 1};
+    // Samples are processed in chunks: positions first, then each texture's lookups for the whole chunk
+    // (consecutive lookups in one texture keep OIIO's per-thread tile microcache warm instead of
+    // alternating files every lookup), then the accumulation in sample order. Every lookup is a pure
+    // function of its arguments, so the values and their summation order are those of sample-by-sample
+    // evaluation: the result is the same bytes.
+    constexpr int kChunk = 64;
+    float cs[kChunk], ct[kChunk];
+    float dres[kChunk * 4], ares[kChunk * 4], spres[kChunk * 4], rres[kChunk * 4], mres[kChunk * 6];
+    int cn = 0;
+    auto accumulate = [&](int q) {
+      float* d = dres + 4 * q;
       double alpha = 1.0;
       bool haveAlpha = false;
-      if (T.diffuse) {
-        look(T.diffuse, s, t, T.diffuse->channels, d);
-        if (T.diffuse->hasAlpha) {
-          // Unpremultiply for the colour; alpha used only when the diffuse map is the alpha source.
-          const float a = d[3];
-          if (T.alphaFromDiffuse) {
-            alpha = a;
-            haveAlpha = true;
-          }
-          if (a > 1e-8f) for (int c = 0; c < 3; ++c) d[c] /= a;
-          else d[0] = d[1] = d[2] = 0.f;
+      if (T.diffuse && T.diffuse->hasAlpha) {
+        // Unpremultiply for the colour; alpha used only when the diffuse map is the alpha source.
+        const float a = d[3];
+        if (T.alphaFromDiffuse) {
+          alpha = a;
+          haveAlpha = true;
         }
+        if (a > 1e-8f) for (int c = 0; c < 3; ++c) d[c] /= a;
+        else d[0] = d[1] = d[2] = 0.f;
       }
       if (T.alpha) {
-        float a[4];
-        look(T.alpha, s, t, T.alpha->channels, a);
+        const float* a = ares + 4 * q;
         const int ch = T.alpha->channels == 4 ? 3 : T.alpha->channels == 2 ? 1 : 0;
         alpha = a[ch];
         haveAlpha = true;
@@ -393,50 +443,82 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
       } else if (mask) {
         w = mt.opacity >= mt.alphaCutoff ? 1.0 : 0.0;
       }
-      float sp[4] = {1, 1, 1, 1};
+      float* sp = spres + 4 * q;
       if (T.specFromDiffuse) {
         for (int c = 0; c < 3; ++c) sp[c] = d[c];
-      } else if (T.specular) {
-        look(T.specular, s, t, T.specular->channels, sp);
-        if (T.specular->hasAlpha) {
-          if (sp[3] > 1e-8f) for (int c = 0; c < 3; ++c) sp[c] /= sp[3];
-          else sp[0] = sp[1] = sp[2] = 0.f;
-        }
+      } else if (T.specular && T.specular->hasAlpha) {
+        if (sp[3] > 1e-8f) for (int c = 0; c < 3; ++c) sp[c] /= sp[3];
+        else sp[0] = sp[1] = sp[2] = 0.f;
       }
+      sumW += w;
+      if (part & kColourPart)
+        for (int c = 0; c < 3; ++c) {
+          sumC[c] += w * d[c];
+          sumSp[c] += w * sp[c];
+          rawC[c] += d[c];
+          rawSp[c] += sp[c];
+        }
+      if (!(part & kSggxPart)) return;
       double a2;
       if (T.rough) {
-        float r[4];
-        look(T.rough, s, t, T.rough->channels, r);
+        const float* r = rres + 4 * q;
         const double pr = std::clamp(double(mt.roughness) * r[T.rough->channels >= 3 ? 1 : 0], 0.0, 1.0);
         a2 = pr * pr * pr * pr;  // α = pr², α² = pr⁴
       } else {
         a2 = double(mt.roughness) * mt.roughness;
       }
-      Vec3d ns_ = n;
+      // Normal distribution of the sample's footprint: E[n nᵀ] in world space (6 coefficients, SGGX order).
+      double nn[6];
       if (frame) {
-        float nm[4];
-        look(T.normal, s, t, T.normal->channels, nm);
-        const double x = 2.0 * nm[0] - 1.0, y = 2.0 * nm[1] - 1.0;
-        const double z = T.normal->channels >= 3 ? 2.0 * nm[2] - 1.0 : std::sqrt(std::max(0.0, 1.0 - x * x - y * y));
-        Vec3d q = Tg * x + Bg * y + n * z;
-        const double ql = q.norm();
-        if (ql > 0) ns_ = q / ql;
+        // Filtered tangent-space moments E[v vᵀ], rotated by M = [T B n]: E[(Mv)(Mv)ᵀ] = M E[v vᵀ] Mᵀ.
+        const float* mo = mres + 6 * q;
+        const double E[3][3] = {{mo[0], mo[3], mo[4]}, {mo[3], mo[1], mo[5]}, {mo[4], mo[5], mo[2]}};
+        const Vec3d* M[3] = {&Tg, &Bg, &n};
+        auto entry = [&](int r, int c) {
+          double acc = 0;
+          for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b) acc += (*M[a])[r] * E[a][b] * (*M[b])[c];
+          return acc;
+        };
+        nn[0] = entry(0, 0); nn[1] = entry(1, 1); nn[2] = entry(2, 2);
+        nn[3] = entry(0, 1); nn[4] = entry(0, 2); nn[5] = entry(1, 2);
+      } else {
+        nn[0] = n[0] * n[0]; nn[1] = n[1] * n[1]; nn[2] = n[2] * n[2];
+        nn[3] = n[0] * n[1]; nn[4] = n[0] * n[2]; nn[5] = n[1] * n[2];
       }
-      sumW += w;
-      for (int c = 0; c < 3; ++c) {
-        sumC[c] += w * d[c];
-        sumSp[c] += w * sp[c];
-        rawC[c] += d[c];
-        rawSp[c] += sp[c];
-      }
-      addS(sumS, ns_, a2, w);
-      addS(rawS, ns_, a2, 1.0);
+      addS(sumS, nn, a2, w);
+      addS(rawS, nn, a2, 1.0);
+    };
+    auto flush = [&]() {
+      std::fill(dres, dres + 4 * cn, 1.f);
+      std::fill(spres, spres + 4 * cn, 1.f);
+      // Only the lookups the requested parts read (the weights w need the alpha source in both).
+      if (T.diffuse && ((part & kColourPart) || T.alphaFromDiffuse))
+        for (int q = 0; q < cn; ++q) look(T.diffuse, cs[q], ct[q], T.diffuse->channels, dres + 4 * q);
+      if (T.alpha)
+        for (int q = 0; q < cn; ++q) look(T.alpha, cs[q], ct[q], T.alpha->channels, ares + 4 * q);
+      if ((part & kColourPart) && !T.specFromDiffuse && T.specular)
+        for (int q = 0; q < cn; ++q) look(T.specular, cs[q], ct[q], T.specular->channels, spres + 4 * q);
+      if ((part & kSggxPart) && T.rough)
+        for (int q = 0; q < cn; ++q) look(T.rough, cs[q], ct[q], T.rough->channels, rres + 4 * q);
+      if ((part & kSggxPart) && frame)
+        for (int q = 0; q < cn; ++q) look(T.normal, cs[q], ct[q], 6, mres + 6 * q);
+      for (int q = 0; q < cn; ++q) accumulate(q);
+      cn = 0;
+    };
+    auto sample = [&](double b1, double b2) {
+      const float u = float(uv[0][0] + b1 * du1 + b2 * du2);
+      const float v = float(uv[0][1] + b1 * dv1 + b2 * dv2);
+      cs[cn] = u;
+      ct[cn] = 1.f - v;
+      if (++cn == kChunk) flush();
     };
     for (int i = 0; i < ns; ++i)
       for (int j = 0; j < ns - i; ++j) {
         sample((i + 1.0 / 3.0) * inv, (j + 1.0 / 3.0) * inv);                       // upward
         if (i + j <= ns - 2) sample((i + 2.0 / 3.0) * inv, (j + 2.0 / 3.0) * inv);  // downward
       }
+    flush();
     const bool useW = sumW > 0;
     const double div = useW ? sumW : double(N);
     const double* C = useW ? sumC : rawC;
@@ -449,17 +531,141 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     for (int c = 0; c < 6; ++c) o.sggx[c] = float(S[c] / div + (c < 3 ? eps : 0.0));
     o.coverage = float(sumW / N);
     o.samples = N;
+    return o;
   };
 
-  const size_t chunk = 16384;
-  for (size_t begin = 0; begin < nf; begin += chunk) {
-    intr.checkpoint(float(begin) / float(std::max<size_t>(nf, 1)));
-    const size_t end = std::min(nf, begin + chunk);
-    tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 64), [&](const tbb::blocked_range<size_t>& r) {
-      OIIO::TextureSystem::Perthread* thr = ts->get_perthread_info();
-      for (size_t fi = r.begin(); fi != r.end(); ++fi) bakeFace(fi, thr);
-    });
-    if (failed) throw InputError(firstError);
+  // Faces are baked in items: blocks of up to kItemFaces faces of one material, in face order. Each
+  // item's key hashes everything its values depend on (bake version, options, working space and config,
+  // the material's definition, the content key of each texture it reads, and its faces' positions and
+  // UVs in the order they are read), so with a per-item cache an edit of one texture re-bakes only the
+  // faces of the materials that read it. Items are independent, and so are the faces inside one:
+  // cached and computed items are the same bytes, for any thread count.
+  std::vector<std::vector<int>> byMaterial(m.materials.size() + 1);  // [0]: faces without a material
+  for (size_t fi = 0; fi < nf; ++fi) {
+    const int mi = m.om.property(m.material, TriMesh::FaceHandle(int(fi)));
+    byMaterial[(mi >= 0 && size_t(mi) < m.materials.size()) ? size_t(mi) + 1 : 0].push_back(int(fi));
+  }
+  Hash128 baseKey;
+  {
+    Hasher h;
+    h.add(std::string_view("lodgraph-bake-item")).add(uint64_t(kItemVersion)).add(uint64_t(kPrepVersion));
+    h.add(int64_t(opt.minSamples)).add(int64_t(opt.maxSamples)).add(opt.samplesPerTexel).add(opt.sggxEpsilon);
+    h.add(opt.albedoColorSpace).add(opt.specularColorSpace).add(uint64_t(opt.missing == MissingTexture::Constant));
+    h.add(cfg.sceneLinear).add(cfg.cacheId);
+    baseKey = h.digest();
+  }
+  auto materialKey = [&](size_t slot, int part) {
+    Hasher h;
+    h.add(baseKey).add(uint64_t(part));
+    if (slot == 0) {
+      h.add(std::string_view("default material"));
+      return h.digest();
+    }
+    const Material& mt = m.materials[slot - 1];
+    const MatTex& T = mats[slot - 1];
+    h.addRaw(mt.diffuse.data(), sizeof(Rgb)).addRaw(mt.specular.data(), sizeof(Rgb));
+    h.add(double(mt.roughness)).add(double(mt.opacity)).add(double(mt.alphaCutoff));
+    // Both parts: the sample count (from the largest texture of the material) and the constant/textured path.
+    h.add(T.maxTexels).add(uint64_t(T.any()));
+    auto tex = [&](const Prepared* p) {
+      if (p) h.add(uint64_t(1)).add(p->key);
+      else h.add(uint64_t(0));
+    };
+    if (part == kColourPart) {
+      for (const Prepared* p : {T.diffuse, T.specular, T.alpha}) tex(p);
+    } else {
+      for (const Prepared* p : {T.rough, T.alpha, T.normal}) tex(p);
+      tex(T.alphaFromDiffuse ? T.diffuse : nullptr);
+    }
+    h.add(uint64_t(T.alphaFromDiffuse)).add(uint64_t(T.specFromDiffuse));
+    return h.digest();
+  };
+
+  std::vector<FaceOut> out(nf);
+  const size_t total = std::max<size_t>(nf, 1);
+  size_t done = 0;
+  for (size_t slot = 0; slot < byMaterial.size(); ++slot) {
+    const std::vector<int>& faces = byMaterial[slot];
+    if (faces.empty()) continue;
+    const Hash128 colourKey = materialKey(slot, kColourPart), sggxKey = materialKey(slot, kSggxPart);
+    for (size_t b0 = 0; b0 < faces.size(); b0 += kItemFaces) {
+      intr.checkpoint(float(double(done) / double(total)));
+      const size_t b1 = std::min(faces.size(), b0 + kItemFaces);
+      const size_t count = b1 - b0;
+      auto run = [&](int part) {
+        std::vector<FaceOut> block(count);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 64), [&](const tbb::blocked_range<size_t>& r) {
+          OIIO::TextureSystem::Perthread* thr = ts->get_perthread_info();
+          for (size_t i = r.begin(); i != r.end(); ++i) block[i] = bakeFace(size_t(faces[b0 + i]), thr, part);
+        });
+        if (failed) throw InputError(firstError);
+        ++R.itemsBaked;
+        return block;
+      };
+      auto packColour = [&](const std::vector<FaceOut>& block) {
+        std::vector<uint8_t> bytes(count * sizeof(ColourOut));
+        for (size_t i = 0; i < count; ++i) {
+          const ColourOut c{block[i].albedo, block[i].specular, block[i].coverage, block[i].samples};
+          std::memcpy(bytes.data() + i * sizeof(ColourOut), &c, sizeof c);
+        }
+        return bytes;
+      };
+      auto packSggx = [&](const std::vector<FaceOut>& block) {
+        std::vector<uint8_t> bytes(count * sizeof(Sggx));
+        for (size_t i = 0; i < count; ++i) std::memcpy(bytes.data() + i * sizeof(Sggx), block[i].sggx.data(), sizeof(Sggx));
+        return bytes;
+      };
+      // SGGX item first: when it misses, both parts are computed in one pass and the colour bytes kept for
+      // the colour item; when it hits (e.g. after a colour-texture edit), only the colour lookups run.
+      std::vector<uint8_t> sggxBytes, colourBytes, stash;
+      bool stashed = false;
+      auto makeSggx = [&]() {
+        const std::vector<FaceOut> block = run(kBothParts);
+        stash = packColour(block);
+        stashed = true;
+        return packSggx(block);
+      };
+      auto makeColour = [&]() {
+        if (stashed) return stash;
+        return packColour(run(kColourPart));
+      };
+      if (cache) {
+        Hasher g;
+        for (size_t i = b0; i < b1; ++i) {
+          const auto fh = TriMesh::FaceHandle(faces[i]);
+          for (auto he : m.om.fh_range(fh)) {
+            const Vec3d& q = m.om.point(m.om.to_vertex_handle(he));
+            const OpenMesh::Vec2f& t = m.om.texcoord2D(he);
+            g.addRaw(q.data(), sizeof(double) * 3).addRaw(t.data(), sizeof(float) * 2);
+          }
+        }
+        const Hash128 geometry = g.digest();
+        Hasher hs, hc;
+        hs.add(sggxKey).add(uint64_t(count)).add(geometry);
+        hc.add(colourKey).add(uint64_t(count)).add(geometry);
+        sggxBytes = (*cache)(hs.digest(), makeSggx);
+        colourBytes = (*cache)(hc.digest(), makeColour);
+      } else {
+        sggxBytes = makeSggx();
+        colourBytes = makeColour();
+      }
+      if (sggxBytes.size() != count * sizeof(Sggx) || colourBytes.size() != count * sizeof(ColourOut))
+        throw ComputeError("bake item of material slot " + std::to_string(slot) + " has " + std::to_string(sggxBytes.size()) +
+                           " + " + std::to_string(colourBytes.size()) + " bytes, expected " + std::to_string(count * sizeof(Sggx)) +
+                           " + " + std::to_string(count * sizeof(ColourOut)));
+      for (size_t i = 0; i < count; ++i) {
+        FaceOut& o = out[size_t(faces[b0 + i])];
+        ColourOut c;
+        std::memcpy(&c, colourBytes.data() + i * sizeof(ColourOut), sizeof c);
+        o.albedo = c.albedo;
+        o.specular = c.specular;
+        o.coverage = c.coverage;
+        o.samples = c.samples;
+        std::memcpy(o.sggx.data(), sggxBytes.data() + i * sizeof(Sggx), sizeof(Sggx));
+      }
+      ++R.items;
+      done += count;
+    }
   }
   intr.checkpoint(1.f);
 

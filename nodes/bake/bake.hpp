@@ -12,8 +12,8 @@
 // Colour: colour textures (diffuse, specular) are converted to the OCIO config's scene_linear space
 // per texel (color/color_config.hpp) and alpha-premultiplied before MIP-mapping, so filtering and
 // averaging happen on linear, premultiplied values; roughness, alpha and normal maps are data.
-// Prepared textures are cached as tiled MIP-mapped float EXRs, content-addressed by (texture
-// bytes, colour space, config cache id), under $TMPDIR/lodgraph-texcache/.
+// Prepared textures are cached as tiled, uncompressed MIP-mapped float EXRs, content-addressed by
+// (texture bytes, colour space, config cache id), under $TMPDIR/lodgraph-texcache/.
 //
 // Per face (weights w_s: alpha α_s·opacity for blended materials, step(α_s·opacity ≥ cutoff) for
 // alpha-tested ones, 1 without an alpha source; alpha from map_d / the diffuse texture's alpha):
@@ -25,17 +25,31 @@
 // r_s the map's perceptual roughness (G channel for ≥3-channel maps, else channel 0), and n_s the
 // face normal perturbed by the tangent-space normal map (tangent frame from the UV gradients,
 // OpenGL convention: green = +v), which pre-filters normal detail into the SGGX (linear SGGX
-// mixing, Heitz et al. 2015). Faces without a material use the Material defaults.
+// mixing, Heitz et al. 2015). S is linear in n nᵀ, so normal maps are prepared as the 6 second
+// moments of each texel's unit tangent-space normal: a MIP-filtered lookup gives E[v vᵀ] over the
+// sample's footprint exactly, S_s = (1 − α_s²) M E[v vᵀ] Mᵀ + α_s² I (M = [T B n]), and the normal
+// spread inside a footprint is kept at any sample count. Faces without a material use the Material defaults.
 //
 // Missing texture: MissingTexture::Error → InputError naming the file and the material;
 // MissingTexture::Constant → a warning, and the texture is treated as absent (constant 1 for
 // colour/alpha/roughness maps, i.e. the material's factor alone; no normal perturbation).
+//
+// Items (per-item caching, Gaffer-style): faces are baked in blocks of one material (face order, up to
+// 16384 faces each). With an ItemCache, each block's values are looked up under a key hashing the bake
+// options, the colour config, the material's definition, the content of every texture it reads and its
+// faces' positions and UVs; so an edit of one texture re-bakes only the faces of materials reading it.
+// Each block is two items: colour (albedo, specular, coverage: diffuse, specular and alpha maps) and SGGX
+// (roughness, normal and alpha maps, plus the diffuse map when it is the alpha source), so a colour-texture
+// edit re-runs only the colour lookups (not the normal-map ones). Both parts are independent sums over the
+// same samples: computed together or apart, the values are the same bytes.
 #pragma once
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "color/color_config.hpp"
 #include "lodgraph/data/mesh.hpp"
+#include "lodgraph/hash.hpp"
 #include "lodgraph/interrupter.hpp"
 
 namespace lodgraph::bake {
@@ -44,7 +58,7 @@ enum class MissingTexture { Error, Constant };
 
 struct BakeOptions {
   int minSamples = 1;             // per triangle
-  int maxSamples = 256;           // per triangle
+  int maxSamples = 256;           // per triangle (MIP filtering integrates the rest of a footprint)
   double samplesPerTexel = 1.0;   // samples per texel of footprint (level 0)
   double sggxEpsilon = 1e-4;      // ε of the ε·I added to keep S invertible
   std::string albedoColorSpace;   // explicit colour space of diffuse maps ("" = rules)
@@ -66,9 +80,17 @@ struct BakeResult {
   uint64_t samples = 0;         // sub-triangle samples taken
   size_t texturedFaces = 0;
   int minFaceSamples = 0, maxFaceSamples = 0;
+  size_t items = 0;             // face blocks (see "Items" above)
+  size_t itemsBaked = 0;        // blocks computed here (the others came from the item cache)
 };
 
-BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const BakeOptions& opt, Interrupter& intr);
+// Per-item cache, e.g. ComputeContext::cachedItem: returns the bytes stored under key, or runs make(),
+// stores and returns its bytes. make() may throw; the cache must then store nothing.
+using ItemCache = std::function<std::vector<uint8_t>(const Hash128& key, const std::function<std::vector<uint8_t>()>& make)>;
+
+// cache: optional per-item cache; nullptr bakes every face. The result does not depend on it.
+BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const BakeOptions& opt, Interrupter& intr,
+                          const ItemCache* cache = nullptr);
 
 // Texture files referenced by materials that faces of `m` use (sorted, unique), for cache keys.
 std::vector<std::string> usedTextureFiles(const Mesh& m);

@@ -109,6 +109,7 @@ enum class Fmt { Ascii, LE, BE };
 class Source {
  public:
   Source(std::string_view d, size_t pos, Fmt f, const std::string& name) : d_(d), pos_(pos), fmt_(f), name_(name) {}
+  size_t remaining() const { return d_.size() - pos_; }
   double read(PType t) {
     if (fmt_ == Fmt::Ascii) return readAscii();
     const int n = typeSize(t);
@@ -148,6 +149,34 @@ class Source {
   Fmt fmt_;
   const std::string& name_;
 };
+
+// A number read from the file, for messages (never casts a NaN or huge value to an integer).
+std::string numStr(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// A list length: a whole number in [0, 1e6] (fuzzing found NaN / negative / fractional lengths
+// of float-typed list counts reaching a size_t cast).
+size_t listLength(double nd, const std::string& what, const std::string& name) {
+  if (!(nd >= 0 && nd <= 1e6) || nd != std::floor(nd))
+    throw InputError(what + ": bad list length " + numStr(nd), name);
+  return size_t(nd);
+}
+
+// Refuses an element count the remaining data cannot hold, before anything is allocated: every
+// item takes at least one byte per property in binary files (a fixed-size value or a list length)
+// and one character plus a separator per property in ascii files.
+void checkElementCount(const Element& el, Fmt fmt, size_t remaining, const std::string& name) {
+  size_t minBytes = 0;
+  for (const Prop& p : el.props) minBytes += fmt == Fmt::Ascii ? 2 : size_t(typeSize(p.list ? p.countType : p.type));
+  if (el.count == 0 || minBytes == 0) return;
+  if (el.count > (remaining + 1) / minBytes)
+    throw InputError("element '" + el.name + "' declares " + std::to_string(el.count) + " items but only " +
+                         std::to_string(remaining) + " bytes of data follow the header",
+                     name);
+}
 
 }  // namespace
 
@@ -221,7 +250,10 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
   std::vector<uint32_t> vertexIndices;
   std::vector<int32_t> perVertexUv;
   for (const Element& el : elems) {
+    if (el.name != "vertex" && el.name != "face" && el.props.empty()) continue;  // nothing to read
+    checkElementCount(el, fmt, src.remaining(), name);
     if (el.name == "vertex") {
+      if (haveVertex) throw InputError("more than one vertex element", name);
       haveVertex = true;
       int ix = -1, iy = -1, iz = -1, iu = -1, iv = -1;
       for (size_t k = 0; k < el.props.size(); ++k) {
@@ -241,7 +273,7 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
         for (size_t k = 0; k < el.props.size(); ++k) {
           const Prop& p = el.props[k];
           if (p.list) {
-            size_t n = size_t(src.read(p.countType));
+            size_t n = listLength(src.read(p.countType), "vertex " + std::to_string(i), name);
             for (size_t j = 0; j < n; ++j) src.read(p.type);
             vals[k] = 0;
           } else {
@@ -277,15 +309,13 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
         for (size_t k = 0; k < el.props.size(); ++k) {
           const Prop& p = el.props[k];
           if (p.list) {
-            double nd = src.read(p.countType);
-            if (nd < 0 || nd > 1e6) throw InputError("face " + std::to_string(i) + ": bad list length", name);
-            size_t n = size_t(nd);
+            size_t n = listLength(src.read(p.countType), "face " + std::to_string(i), name);
             if (int(k) == iidx) {
               poly.resize(n);
               for (size_t j = 0; j < n; ++j) {
                 double vi = src.read(p.type);
-                if (vi < 0 || vi >= double(nv))
-                  throw InputError("face " + std::to_string(i) + ": vertex index " + std::to_string(int64_t(vi)) +
+                if (!(vi >= 0 && vi < double(nv)) || vi != std::floor(vi))
+                  throw InputError("face " + std::to_string(i) + ": vertex index " + numStr(vi) +
                                    " out of range (" + std::to_string(nv) + " vertices)", name);
                 poly[j] = uint32_t(vi);
               }
@@ -326,7 +356,7 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
       for (size_t i = 0; i < el.count; ++i)
         for (const Prop& p : el.props) {
           if (p.list) {
-            size_t n = size_t(src.read(p.countType));
+            size_t n = listLength(src.read(p.countType), el.name + " " + std::to_string(i), name);
             for (size_t j = 0; j < n; ++j) src.read(p.type);
           } else {
             src.read(p.type);
@@ -335,6 +365,11 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
     }
   }
   if (!haveVertex) throw InputError("PLY has no vertex element", name);
+  if (faceAttrPresent[0] && faceAttr[0].size() != s.trianglesRead()) {
+    // Several face elements, not all with the 13 attributes: per-triangle arrays would not line up.
+    s.warnings.push_back(name + ": the per-face attributes are present on only some face elements: ignored");
+    faceAttrPresent[0] = false;
+  }
   if (faceAttrPresent[0]) {
     io::SoupFaceAttributes A;
     const size_t nt = s.trianglesRead();

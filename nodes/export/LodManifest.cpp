@@ -97,10 +97,10 @@ NodeType makeLodManifestNodeType() {
         {"mesh", "12 bytes per vertex (3 float32) + 28 bytes per triangle (3 uint32 indices + 16 bytes reflectance: 3 "
                  "diffuse, 3 specular, 6 SGGX, 1 coverage byte, 3 padding)"}};
     man["timings"] = "run.json";
-    auto tab = std::make_shared<Table>();
-    tab->data = man;
     auto fs = std::make_shared<FileSet>();
     fs->files.push_back({ctx.getString("path"), man.dump(1) + "\n"});
+    auto tab = std::make_shared<Table>();
+    tab->data = std::move(man);  // no deep copy of the (large) level arrays
     ctx.output<Table>("manifest", std::shared_ptr<const Table>(std::move(tab)));
     ctx.output<FileSet>("files", std::shared_ptr<const FileSet>(std::move(fs)));
   };

@@ -2,6 +2,7 @@
 #include "export/lod_export.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -104,9 +105,18 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
   obj.reserve(m.vertexCount() * 40 + m.faceCount() * 30);
   obj = "# lodgraph ExportObj: " + std::to_string(m.vertexCount()) + " vertices, " + std::to_string(m.faceCount()) +
         " triangles, faces in the order of the LoD's PLY\nmtllib " + mtlFileName + "\n";
+  // std::to_chars(general, 9) prints exactly what printf("%.9g") prints, several times faster.
+  char buf[160];
   for (auto v : m.om.vertices()) {
     const auto& p = m.om.point(v);
-    appendf(obj, "v %.9g %.9g %.9g\n", p[0], p[1], p[2]);
+    char* e = buf;
+    *e++ = 'v';
+    for (int c = 0; c < 3; ++c) {
+      *e++ = ' ';
+      e = std::to_chars(e, buf + sizeof buf, p[c], std::chars_format::general, 9).ptr;
+    }
+    *e++ = '\n';
+    obj.append(buf, size_t(e - buf));
   }
   int64_t current = -1;
   for (auto f : m.om.faces()) {
@@ -115,9 +125,14 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
       obj += "usemtl " + name(groups[g]) + "\n";
       current = g;
     }
-    obj += "f";
-    for (auto v : m.om.fv_range(f)) obj += " " + std::to_string(v.idx() + 1);
-    obj += "\n";
+    char* e = buf;
+    *e++ = 'f';
+    for (auto v : m.om.fv_range(f)) {
+      *e++ = ' ';
+      e = std::to_chars(e, buf + sizeof buf, v.idx() + 1).ptr;
+    }
+    *e++ = '\n';
+    obj.append(buf, size_t(e - buf));
   }
   return out;
 }

@@ -92,7 +92,11 @@ NodeType makeReadMeshNodeType() {
   t.hashExtra = [](HashContext& ctx) {
     const std::string path = ctx.params().at("path").get<std::string>();
     const std::string fmt = ctx.params().value("format", std::string("auto"));
-    for (const auto& dep : meshDependencies(path, fmt)) ctx.addFile(dep);
+    // A missing MTL / .bin is not hashed: compute then reports it with the referencing file:line.
+    for (const auto& dep : meshDependencies(path, fmt)) {
+      std::error_code ec;
+      if (fs::is_regular_file(dep, ec)) ctx.addFile(dep);
+    }
   };
   t.compute = [](ComputeContext& ctx) {
     io::BuildOptions opt;

@@ -3,6 +3,7 @@
 // and Sec. 4 (edge collapses on a manifold half-edge mesh). See mesh_soup.hpp for the policy.
 #include "io/mesh_soup.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <unordered_map>
@@ -54,9 +55,17 @@ std::vector<int32_t> weldPositions(const std::vector<OpenMesh::Vec3d>& p, double
     std::unordered_map<CellKey, std::vector<int32_t>, CellHash> grid;
     grid.reserve(p.size());
     const double inv = 1.0 / tol, tol2 = tol * tol;
+    // Cells are counted from the bounding-box minimum and clamped to [0, 2^62] (fuzzing found
+    // far-from-origin inputs, e.g. x = 1e20 with a unit extent, overflowing int64). Any position
+    // within tol of another still lies in one of its 27 neighbour cells, so the result is unchanged.
+    OpenMesh::Vec3d lo = p.empty() ? OpenMesh::Vec3d(0, 0, 0) : p[0];
+    for (const auto& q : p) lo.minimize(q);
+    auto cell = [&](double x, double l) {
+      double c = std::floor((x - l) * inv);
+      return c >= 0 ? int64_t(std::min(c, 4.6e18)) : int64_t(0);  // NaN → 0
+    };
     for (size_t i = 0; i < p.size(); ++i) {
-      CellKey c{int64_t(std::floor(p[i][0] * inv)), int64_t(std::floor(p[i][1] * inv)),
-                int64_t(std::floor(p[i][2] * inv))};
+      CellKey c{cell(p[i][0], lo[0]), cell(p[i][1], lo[1]), cell(p[i][2], lo[2])};
       int32_t best = -1;
       for (int dx = -1; dx <= 1 && best < 0; ++dx)
         for (int dy = -1; dy <= 1; ++dy)

@@ -247,7 +247,8 @@ std::vector<std::string> objMaterialLibraries(const std::string& objPath) {
     if (hash != std::string_view::npos) rest = trim(rest.substr(0, hash));
     // The whole remainder if it names a file, else space-separated names.
     std::string whole = resolveAssetPath(dir, std::string(rest));
-    if (fs::exists(whole)) {
+    std::error_code ec;  // non-throwing: a name too long for the OS is just not a file
+    if (fs::exists(whole, ec)) {
       libs.push_back(whole);
       continue;
     }
@@ -279,9 +280,13 @@ MeshSoup readObj(const std::string& path, Interrupter& intr) {
     if (key.empty()) continue;
     if (key == "v") {
       double x[3];
-      for (int i = 0; i < 3; ++i)
-        if (!parseDouble(nextToken(rest), x[i]))
-          throw InputError("vertex needs 3 numbers", loc(path, lr.line));
+      for (int i = 0; i < 3; ++i) {
+        std::string_view tok = nextToken(rest);
+        if (!parseDouble(tok, x[i]))
+          throw InputError(tok.empty() ? std::string("vertex needs 3 numbers")
+                                       : "vertex coordinate '" + std::string(tok.substr(0, 40)) + "' is not a finite number",
+                           loc(path, lr.line));
+      }
       s.positions.emplace_back(x[0], x[1], x[2]);
     } else if (key == "vt") {
       double u, v = 0;
@@ -352,7 +357,8 @@ MeshSoup readObj(const std::string& path, Interrupter& intr) {
   std::vector<Material> lib;
   libs = objMaterialLibraries(path);
   for (size_t i = 0; i < libs.size(); ++i) {
-    if (!fs::exists(libs[i]))
+    std::error_code ec;  // non-throwing (fuzzing: a 5000-character mtllib name threw filesystem_error)
+    if (!fs::exists(libs[i], ec))
       throw InputError("material library '" + libs[i] + "' not found", loc(path, libLines.empty() ? 0 : libLines[std::min(i, libLines.size() - 1)]));
     readMtl(libs[i], lib, s.warnings);
     s.dependencies.push_back(libs[i]);

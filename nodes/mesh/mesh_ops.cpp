@@ -1,5 +1,6 @@
 #include "mesh/mesh_ops.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace lodgraph {
@@ -50,9 +51,14 @@ void copyHeader(const Mesh& src, Mesh& dst) {
 Mesh filterFaces(const Mesh& m, const std::function<bool(int)>& keep) {
   Mesh out;
   copyHeader(m, out);
-  std::vector<TriMesh::VertexHandle> vmap(m.om.n_vertices());
+  std::vector<int> kept;
+  kept.reserve(m.om.n_faces());
   for (auto f : m.om.faces())
-    if (keep(f.idx())) appendFace(m, f, out, vmap, 0);
+    if (keep(f.idx())) kept.push_back(f.idx());
+  // Upper bounds (every kept face's vertices, at most 3 edges per face): no reallocation while adding.
+  out.om.reserve(std::min(m.om.n_vertices(), 3 * kept.size()), std::min(m.om.n_edges(), 3 * kept.size()), kept.size());
+  std::vector<TriMesh::VertexHandle> vmap(m.om.n_vertices());
+  for (int fi : kept) appendFace(m, TriMesh::FaceHandle(fi), out, vmap, 0);
   return out;
 }
 
@@ -61,6 +67,7 @@ Mesh mergeMeshes(const Mesh& a, const Mesh& b) {
   copyHeader(a, out);
   if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;
   out.materials.insert(out.materials.end(), b.materials.begin(), b.materials.end());
+  out.om.reserve(a.om.n_vertices() + b.om.n_vertices(), a.om.n_edges() + b.om.n_edges(), a.om.n_faces() + b.om.n_faces());
   std::vector<TriMesh::VertexHandle> va(a.om.n_vertices()), vb(b.om.n_vertices());
   for (auto f : a.om.faces()) appendFace(a, f, out, va, 0);
   for (auto f : b.om.faces()) appendFace(b, f, out, vb, int(a.materials.size()));

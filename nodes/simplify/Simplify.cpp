@@ -16,7 +16,7 @@ NodeType makeSimplifyNodeType() {
   registerCollapseRecordType();
   NodeType t;
   t.name = "Simplify";
-  t.version = 1;
+  t.version = 2;  // 2: compact collapse structure + indexed heap (same rules; collapse order may differ)
   t.category = "mesh";
   t.doc =
       "Macro-surface simplification by edge collapse (Loubet & Neyret 2017, Sec. 4.1), resolution-based: collapses "
@@ -54,7 +54,7 @@ NodeType makeSimplifyNodeType() {
                 "`qem` = unconstrained QEM optimum (Garland-Heckbert), both regularised toward the edge midpoint "
                 "in flat directions. Measured over 4 levels (r doubling): unit icosphere dV/V qem -3.6%, volume "
                 "-8e-15; oak_medium trunk qem -1.7%, volume -4e-5. qem is ~2x faster "
-                "(bench_simplify, icosphere7: 13.7 vs 29.7 us per collapse)."),
+                "(bench_simplify, icosphere7: 11.6 vs 25.6 us per collapse on a loaded 2-core machine)."),
       floatParam("max_error", 0.0, 0.0, std::numeric_limits<double>::infinity(), "world units",
                  "Optional guard: reject a collapse whose RMS quadric distance (sqrt(QEM cost / quadric area)) "
                  "exceeds this. 0 (default, safe) disables the guard: the resolution alone limits simplification."),

@@ -234,53 +234,173 @@ bool solveSym3(double h00, double h01, double h02, double h11, double h12, doubl
   return std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
 }
 
-struct HeapEntry {
-  double cost;
-  uint32_t edge, stamp;
-};
-struct HeapGreater {
-  bool operator()(const HeapEntry& a, const HeapEntry& b) const {
-    return a.cost > b.cost || (a.cost == b.cost && a.edge > b.edge);
+// Indexed binary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
+// entries); ties are broken by the edge id, so the order is deterministic.
+class EdgeHeap {
+ public:
+  void init(size_t n) { pos_.assign(n, kAbsent), h_.clear(), h_.reserve(n); }
+  bool empty() const { return h_.empty(); }
+  size_t size() const { return h_.size(); }
+  uint32_t top() const { return h_[0].e; }
+  double key(uint32_t e) const { return h_[pos_[e]].k; }
+  bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
+  // Bulk load (then call heapify once).
+  void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back({k, e}); }
+  void heapify() {
+    for (size_t i = h_.size() / 2; i-- > 0;) down(uint32_t(i));
   }
+  void set(uint32_t e, double k) {
+    if (pos_[e] == kAbsent) {
+      append(e, k);
+      up(pos_[e]);
+      return;
+    }
+    const uint32_t i = pos_[e];
+    const double old = h_[i].k;
+    h_[i].k = k;
+    if (k < old) up(i);
+    else if (k > old) down(i);
+  }
+  void remove(uint32_t e) {
+    const uint32_t i = pos_[e];
+    if (i == kAbsent) return;
+    pos_[e] = kAbsent;
+    const Item last = h_.back();
+    h_.pop_back();
+    if (i == h_.size()) return;
+    h_[i] = last, pos_[last.e] = i;
+    up(i);
+    down(pos_[last.e]);
+  }
+
+ private:
+  struct Item {
+    double k;
+    uint32_t e;
+  };
+  static constexpr uint32_t kAbsent = 0xffffffffu;
+  static bool less(const Item& a, const Item& b) { return a.k < b.k || (a.k == b.k && a.e < b.e); }
+  void up(uint32_t i) {
+    const Item x = h_[i];
+    while (i > 0) {
+      const uint32_t p = (i - 1) / 2;
+      if (!less(x, h_[p])) break;
+      h_[i] = h_[p], pos_[h_[i].e] = i, i = p;
+    }
+    h_[i] = x, pos_[x.e] = i;
+  }
+  void down(uint32_t i) {
+    const Item x = h_[i];
+    const uint32_t n = uint32_t(h_.size());
+    for (;;) {
+      uint32_t c = 2 * i + 1;
+      if (c >= n) break;
+      if (c + 1 < n && less(h_[c + 1], h_[c])) ++c;
+      if (!less(h_[c], x)) break;
+      h_[i] = h_[c], pos_[h_[i].e] = i, i = c;
+    }
+    h_[i] = x, pos_[x.e] = i;
+  }
+  std::vector<Item> h_;
+  std::vector<uint32_t> pos_;
+};
+
+// Per-vertex sums over the incident faces f = (v, u, w) (counter-clockwise from v), coordinates relative
+// to a fixed origin: D = sum det(v, u, w), N = sum (u-v)x(w-v), X = sum u x w, E = sum (u - w),
+// A = sum |N_f|. They give the Lindstrom-Turk volume constraint of an edge in O(1) (see place()).
+struct VolumeSums {
+  double D = 0, A = 0;
+  Vec3 N{0, 0, 0}, X{0, 0, 0}, E{0, 0, 0};
+};
+
+// Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse
+// machinery, which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and
+// comes from corner k+2 (the corner order of the input's halfedge_handle(f), so output corners keep the
+// input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). Edge ids are the input's
+// OpenMesh edge indices; a collapse merges two pairs of edges and the edge incident to `to` keeps its id.
+// Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of non-manifold
+// (locked) vertices enumerable too.
+constexpr uint32_t kNone = 0xffffffffu;
+inline uint32_t nxt(uint32_t h) { return h % 3 == 2 ? h - 2 : h + 1; }
+inline uint32_t prv(uint32_t h) { return h % 3 == 0 ? h + 2 : h - 1; }
+
+class VertexFaces {
+ public:
+  void init(const std::vector<uint32_t>& count) {
+    const size_t n = count.size();
+    off_.resize(n), cnt_.assign(n, 0), cap_.resize(n);
+    size_t total = 0;
+    for (size_t v = 0; v < n; ++v) off_[v] = uint32_t(total), cap_[v] = count[v] + 4, total += cap_[v];
+    if (total > UINT32_MAX) throw ComputeError("Simplify: mesh too large for the vertex-face lists");
+    pool_.resize(total);
+  }
+  uint32_t size(uint32_t v) const { return cnt_[v]; }
+  const uint32_t* data(uint32_t v) const { return pool_.data() + off_[v]; }
+  void add(uint32_t v, uint32_t f) {
+    if (cnt_[v] == cap_[v]) {  // relocate to the end of the pool with twice the capacity
+      const size_t o = pool_.size();
+      if (o + 2 * size_t(cap_[v]) > UINT32_MAX) throw ComputeError("Simplify: vertex-face pool overflow");
+      pool_.resize(o + 2 * size_t(cap_[v]));
+      std::copy_n(pool_.begin() + off_[v], cnt_[v], pool_.begin() + o);
+      off_[v] = uint32_t(o), cap_[v] *= 2;
+    }
+    pool_[off_[v] + cnt_[v]++] = f;
+  }
+  void remove(uint32_t v, uint32_t f) {  // order-preserving
+    uint32_t* d = pool_.data() + off_[v];
+    const uint32_t n = cnt_[v];
+    for (uint32_t i = 0; i < n; ++i)
+      if (d[i] == f) {
+        std::copy(d + i + 1, d + n, d + i);
+        --cnt_[v];
+        return;
+      }
+  }
+  void clear(uint32_t v) { cnt_[v] = 0; }
+
+ private:
+  std::vector<uint32_t> pool_, off_, cnt_, cap_;
 };
 
 class Simplifier {
  public:
-  Simplifier(TriMesh& om, const Mesh& in, const Options& opt, Stats& st, Interrupter& intr, CollapseRecord& rec,
+  Simplifier(const Mesh& in, const Options& opt, Stats& st, Interrupter& intr, CollapseRecord& rec,
              std::vector<double>* attrs)
-      : om_(om), in_(in), opt_(opt), st_(st), intr_(intr), rec_(rec), attrs_(attrs) {
+      : in_(in), iom_(in.om), opt_(opt), st_(st), intr_(intr), rec_(rec), attrs_(attrs) {
     r2_ = opt.resolution * opt.resolution;
     maxErr2_ = opt.maxError > 0 ? opt.maxError * opt.maxError : std::numeric_limits<double>::infinity();
   }
 
-  void run() {
+  // flatten: inline OpenMesh's small vector operators (not inlined at -O2; ~15% of the loop otherwise).
+  [[gnu::flatten]] void run() {
     init();
     size_t iter = 0;
     const size_t initial = heap_.size() + 1;
     while (!heap_.empty()) {
-      std::pop_heap(heap_.begin(), heap_.end(), HeapGreater());
-      HeapEntry top = heap_.back();
-      heap_.pop_back();
       if ((++iter & 4095) == 0) intr_.checkpoint(std::min(0.99f, float(st_.collapses) / float(initial)));
       ++st_.heapPops;
-      const EH e = om_.edge_handle(int(top.edge));
-      if (om_.status(e).deleted() || top.stamp != stamp_[top.edge]) continue;
-      inHeap_[top.edge] = 0;
-      if (dirty_[top.edge]) {
-        dirty_[top.edge] = 0;
+      const uint32_t e = heap_.top();
+      if (es_[e].dirty) {  // placement may have changed since the key was computed: re-evaluate in place
+        es_[e].dirty = 0;
         const double c = evalEdge(e);
-        if (c != top.cost) {
-          if (std::isfinite(c)) push(top.edge, c);
+        if (!std::isfinite(c)) {
+          heap_.remove(e);
+          continue;
+        }
+        if (c != heap_.key(e)) {
+          heap_.set(e, c);
           continue;
         }
       }
-      if (!tryCollapse(e, top.cost, false)) rejected_[top.edge] = ownTooLong_ ? 2 : 1;
+      const double cost = heap_.key(e);
+      heap_.remove(e);
+      if (!tryCollapse(e, cost, false)) es_[e].rejected = ownTooLong_ ? 2 : 1;
     }
     if (opt_.verifyTermination) {
       const Stats saved = st_;
       size_t left = 0;
-      for (auto e : om_.edges()) {
-        if (om_.status(e).deleted()) continue;
+      for (uint32_t e = 0; e < heOf_.size(); ++e) {
+        if (heOf_[e] == kNone) continue;
         const double c = evalEdge(e);
         if (std::isfinite(c) && tryCollapse(e, c, true)) ++left;
       }
@@ -289,89 +409,150 @@ class Simplifier {
     }
   }
 
-  std::vector<int32_t> parent;
+  std::vector<int32_t> parent;  // collapsed vertex -> the vertex it merged into (-1: alive)
+  std::vector<Vec3> P_;         // current positions
+  std::vector<uint32_t> fv_;    // halfedge/corner 3f+k -> vertex
+  std::vector<uint8_t> faceAlive_;
 
  private:
-  Vec3 P(VH v) const { return om_.point(v); }
+  const Vec3& P(uint32_t v) const { return P_[v]; }
+  uint32_t corner(uint32_t f, uint32_t v) const {
+    const uint32_t* c = &fv_[3 * size_t(f)];
+    return c[0] == v ? 0 : c[1] == v ? 1 : 2;
+  }
 
   void init() {
-    const size_t nv = om_.n_vertices(), ne = om_.n_edges();
+    const size_t nv = iom_.n_vertices(), nf = iom_.n_faces(), ne = iom_.n_edges();
+    P_.assign(iom_.points(), iom_.points() + nv);
+    fv_.resize(3 * nf), opp_.assign(3 * nf, kNone), edgeOf_.resize(3 * nf);
+    faceAlive_.assign(nf, 1);
+    std::vector<uint32_t> heMap(iom_.n_halfedges(), kNone), omHe(3 * nf), count(nv, 0);
+    for (size_t f = 0; f < nf; ++f) {
+      HH h = iom_.halfedge_handle(FH(int(f)));
+      for (uint32_t k = 0; k < 3; ++k) {
+        const uint32_t he = uint32_t(3 * f + k), v = uint32_t(iom_.to_vertex_handle(h).idx());
+        fv_[he] = v, ++count[v];
+        heMap[h.idx()] = he, omHe[he] = uint32_t(h.idx()), edgeOf_[he] = uint32_t(h.idx()) >> 1;
+        h = iom_.next_halfedge_handle(h);
+      }
+    }
+    for (size_t he = 0; he < 3 * nf; ++he) opp_[he] = heMap[omHe[he] ^ 1u];
+    heOf_.resize(ne);
+    for (size_t e = 0; e < ne; ++e) heOf_[e] = heMap[2 * e] != kNone ? heMap[2 * e] : heMap[2 * e + 1];
+    vf_.init(count);
+    for (uint32_t f = 0; f < nf; ++f)
+      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], f);
+    mark_.assign(nv, 0);
+
     locked_.assign(nv, 0);
     quad_.assign(nv, Quadric());
     parent.assign(nv, -1);
-    for (auto f : om_.faces())
-      if (!om_.property(in_.macro, f))
-        for (auto v : om_.fv_range(f)) locked_[v.idx()] = 1;
-    for (auto v : om_.vertices()) {
-      if (!locked_[v.idx()]) locked_[v.idx()] = om_.is_boundary(v) || !om_.is_manifold(v) || om_.is_isolated(v);
+    for (auto f : iom_.faces())
+      if (!iom_.property(in_.macro, f))
+        for (uint32_t k = 0; k < 3; ++k) locked_[fv_[3 * size_t(f.idx()) + k]] = 1;
+    for (auto v : iom_.vertices()) {
+      if (!locked_[v.idx()]) locked_[v.idx()] = iom_.is_boundary(v) || !iom_.is_manifold(v) || iom_.is_isolated(v);
       (locked_[v.idx()] ? st_.lockedVertices : st_.freeVertices)++;
     }
     // Quadrics from the macro-surface faces only (sub-resolution geometry is not part of the surface).
-    for (auto f : om_.faces()) {
-      if (!om_.property(in_.macro, f)) continue;
+    for (auto fh : iom_.faces()) {
+      if (!iom_.property(in_.macro, fh)) continue;
       ++st_.macroFaces;
-      auto h = om_.halfedge_handle(f);
-      VH a = om_.to_vertex_handle(h), b = om_.to_vertex_handle(om_.next_halfedge_handle(h)),
-         c = om_.from_vertex_handle(h);
-      if (locked_[a.idx()] && locked_[b.idx()] && locked_[c.idx()]) continue;  // never part of a collapse cost
-      Vec3 n = OpenMesh::cross(P(b) - P(a), P(c) - P(a));
+      const uint32_t* c = &fv_[3 * size_t(fh.idx())];
+      const uint32_t a = c[0], b = c[1], cc = c[2];
+      if (locked_[a] && locked_[b] && locked_[cc]) continue;  // never part of a collapse cost
+      Vec3 n = OpenMesh::cross(P(b) - P(a), P(cc) - P(a));
       const double len = n.norm();
       if (!(len > 0)) continue;
       n /= len;
       const double d = -OpenMesh::dot(n, P(a)), w = 0.5 * len;
-      for (VH v : {a, b, c}) quad_[v.idx()].addPlane(n, d, w);
+      for (uint32_t v : {a, b, cc}) quad_[v].addPlane(n, d, w);
     }
-    stamp_.assign(ne, 0);
-    rejected_.assign(ne, 0);
-    dirty_.assign(ne, 0);
-    inHeap_.assign(ne, 0);
-    heapKey_.assign(ne, 0);
-    cost_.assign(ne, 0);
-    pos_.assign(ne, Vec3(0, 0, 0));
-    dir_.assign(ne, 0);
-    heap_.reserve(ne);
-    for (auto e : om_.edges()) {
+    es_.assign(ne, EdgeState());
+    heap_.init(ne);
+    if (opt_.placement == Placement::Volume) {
+      auto [lo, hi] = in_.bounds();
+      origin_ = 0.5 * (lo + hi);
+      vsum_.resize(nv);
+      for (uint32_t v = 0; v < nv; ++v) updateSums(v);
+    }
+    for (uint32_t e = 0; e < ne; ++e) {
+      if (heOf_[e] == kNone) continue;
+      if ((e & 16383) == 16383) intr_.checkpoint(0.f);
       const double c = evalEdge(e);
-      if (std::isfinite(c)) {
-        heap_.push_back({c, uint32_t(e.idx()), 0});
-        inHeap_[e.idx()] = 1, heapKey_[e.idx()] = c;
-      }
+      if (std::isfinite(c)) heap_.append(e, c);
     }
-    std::make_heap(heap_.begin(), heap_.end(), HeapGreater());
+    heap_.heapify();
   }
 
-  void push(uint32_t e, double c) {
-    ++stamp_[e];
-    inHeap_[e] = 1, heapKey_[e] = c;
-    heap_.push_back({c, e, stamp_[e]});
-    std::push_heap(heap_.begin(), heap_.end(), HeapGreater());
+  // Recomputes the volume sums of v from its current faces.
+  void updateSums(uint32_t v) {
+    VolumeSums s;
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    const Vec3 pv = P(v) - origin_;
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t f = fs[i], k = corner(f, v);
+      const uint32_t* c = &fv_[3 * size_t(f)];
+      const Vec3 u = P(c[k == 2 ? 0 : k + 1]) - origin_, w = P(c[k == 0 ? 2 : k - 1]) - origin_;
+      const Vec3 uw = OpenMesh::cross(u, w);
+      const Vec3 nf = OpenMesh::cross(u - pv, w - pv);
+      s.D += OpenMesh::dot(pv, uw);
+      s.N += nf, s.X += uw, s.E += u - w;
+      s.A += nf.norm();
+    }
+    vsum_[v] = s;
+  }
+
+  // Calls fn(edge) for every edge incident to v (each once: interior edges through the face where
+  // they leave v, boundary edges also through the face where they enter v).
+  template <class Fn>
+  void forEachEdge(uint32_t v, Fn&& fn) const {
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
+      fn(edgeOf_[nxt(hin)]);
+      if (opp_[hin] == kNone) fn(edgeOf_[hin]);
+    }
+  }
+  // Calls fn(u) for every neighbour u of v (once per incident edge).
+  template <class Fn>
+  void forEachNeighbor(uint32_t v, Fn&& fn) const {
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
+      fn(fv_[nxt(hin)]);
+      if (opp_[hin] == kNone) fn(fv_[prv(hin)]);
+    }
   }
 
   // Computes the placement and cost of collapsing e; stores them. +inf if e cannot be collapsed.
-  double evalEdge(EH e) {
-    const HH h0 = om_.halfedge_handle(e, 0);
-    const VH a = om_.from_vertex_handle(h0), b = om_.to_vertex_handle(h0);
-    const bool la = locked_[a.idx()], lb = locked_[b.idx()];
-    const uint32_t ei = uint32_t(e.idx());
-    if ((la && lb) || (P(a) - P(b)).sqrnorm() > r2_) return cost_[ei] = std::numeric_limits<double>::infinity();
-    Quadric q = quad_[a.idx()];
-    q += quad_[b.idx()];
+  double evalEdge(uint32_t e) {
+    const uint32_t h0 = heOf_[e];
+    const uint32_t a = fv_[prv(h0)], b = fv_[h0];
+    const bool la = locked_[a], lb = locked_[b];
+    if ((la && lb) || (P(a) - P(b)).sqrnorm() > r2_) return es_[e].cost = std::numeric_limits<double>::infinity();
+    ++st_.evaluations;
+    Quadric q = quad_[a];
+    q += quad_[b];
     Vec3 p;
     if (la) {
-      dir_[ei] = 1, p = P(a);  // collapse b into locked a
+      es_[e].dir = 1, p = P(a);  // collapse b into locked a
     } else if (lb) {
-      dir_[ei] = 0, p = P(b);
+      es_[e].dir = 0, p = P(b);
     } else {
-      dir_[ei] = 0;
+      es_[e].dir = 0;
       p = place(q, a, b, h0);
     }
-    pos_[ei] = p;
-    return cost_[ei] = q.eval(p);
+    es_[e].pos = p;
+    return es_[e].cost = q.eval(p);
   }
 
   // QEM-optimal placement (regularised toward the midpoint m along the quadric's null space), optionally
   // constrained to preserve the enclosed volume (Lindstrom & Turk 1998): g·(v-m) = h.
-  Vec3 place(const Quadric& q, VH a, VH b, HH hab) {
+  Vec3 place(const Quadric& q, uint32_t a, uint32_t b, uint32_t hab) {
     const Vec3 m = 0.5 * (P(a) + P(b));
     const double tr = q.a00 + q.a11 + q.a22;
     if (!(tr > 0)) return m;
@@ -384,24 +565,31 @@ class Simplifier {
     Vec3 x;
     if (!solveSym3(h00, q.a01, q.a02, h11, q.a12, h22, rhs, x)) return m;
     if (opt_.placement == Placement::Volume) {
-      // g = sum over surviving faces (v, u, w) of (u-m) x (w-m); hv = sum over all faces of the old volumes.
-      const FH fl = om_.face_handle(hab), fr = om_.face_handle(om_.opposite_halfedge_handle(hab));
-      Vec3 g(0, 0, 0);
-      double hv = 0, scale = 0;
-      auto visit = [&](VH v, bool countShared) {
-        for (auto hh : om_.voh_range(v)) {
-          const FH f = om_.face_handle(hh);
-          if (!f.is_valid()) continue;
-          const bool shared = (f == fl || f == fr);
-          if (shared && !countShared) continue;
-          const Vec3 u = P(om_.to_vertex_handle(hh)) - m, w = P(om_.to_vertex_handle(om_.next_halfedge_handle(hh))) - m;
-          const Vec3 uw = OpenMesh::cross(u, w);
-          hv += OpenMesh::dot(P(v) - m, uw);
-          if (!shared) g += uw, scale += uw.norm();
+      // Constraint g.(v - m) = hv with, relative to m, g = sum over the surviving faces (v, u, w) of
+      // (u-m)x(w-m) and hv = sum over all faces of a or b of det(v-m, u-m, w-m) (6x the old volume).
+      // From the vertex sums: det(v-m, u-m, w-m) = det(v,u,w) - m.N_f and (u-m)x(w-m) = u x w + m x (u-w);
+      // the two shared faces (counted in the sums of both a and b) are corrected directly.
+      const uint32_t fl = hab / 3, fr = opp_[hab] != kNone ? opp_[hab] / 3 : kNone;
+      const VolumeSums &sa = vsum_[a], &sb = vsum_[b];
+      const Vec3 mo = m - origin_;
+      double hv = sa.D + sb.D - OpenMesh::dot(mo, sa.N + sb.N);
+      Vec3 g = sa.X + sb.X + OpenMesh::cross(mo, sa.E + sb.E);
+      double scale = sa.A + sb.A;
+      for (uint32_t f : {fl, fr}) {
+        if (f == kNone) continue;
+        const uint32_t* c = &fv_[3 * size_t(f)];
+        const Vec3 p0 = P(c[0]) - m, p1 = P(c[1]) - m, p2 = P(c[2]) - m;
+        hv -= OpenMesh::dot(p0, OpenMesh::cross(p1, p2));  // counted twice above
+        // Shared face seen from a and from b: remove both (u-m)x(w-m) terms.
+        for (uint32_t v : {a, b}) {
+          const uint32_t k = corner(f, v);
+          const Vec3& u = k == 0 ? p1 : k == 1 ? p2 : p0;
+          const Vec3& w = k == 0 ? p2 : k == 1 ? p0 : p1;
+          g -= OpenMesh::cross(u, w);
         }
-      };
-      visit(a, true);
-      visit(b, false);
+        scale -= 2 * OpenMesh::cross(p1 - p0, p2 - p0).norm();
+      }
+      scale = std::max(scale, 0.0);
       const double gg = g.sqrnorm();
       if (gg > 1e-12 * scale * scale && scale > 0) {
         Vec3 y;  // H^-1 g
@@ -417,42 +605,71 @@ class Simplifier {
     return m + x;
   }
 
-  bool tryCollapse(EH e, double cost, bool dryRun) {
-    const uint32_t ei = uint32_t(e.idx());
-    const HH h = om_.halfedge_handle(e, dir_[ei]);
-    const VH from = om_.from_vertex_handle(h), to = om_.to_vertex_handle(h);
-    const Vec3 p = pos_[ei];
+  // Link condition (as OpenMesh's TriConnectivity::is_collapse_ok) for the interior halfedge h.
+  bool linkOk(uint32_t h) {
+    const uint32_t ho = opp_[h];
+    const uint32_t from = fv_[prv(h)], to = fv_[h];
+    const uint32_t vl = fv_[nxt(h)], vr = fv_[nxt(ho)];
+    if (vl == vr) return false;
+    // A triangle whose two other edges are both on the boundary would leave a dangling edge.
+    if (opp_[nxt(h)] == kNone && opp_[prv(h)] == kNone) return false;
+    if (opp_[nxt(ho)] == kNone && opp_[prv(ho)] == kNone) return false;
+    // Two boundary vertices joined by an interior edge (from is interior here: cannot happen, checked anyway).
+    if (++markStamp_ == 0) std::fill(mark_.begin(), mark_.end(), 0), markStamp_ = 1;
+    const uint32_t s = markStamp_;
+    forEachNeighbor(to, [&](uint32_t u) { mark_[u] = s; });
+    bool ok = true;
+    forEachNeighbor(from, [&](uint32_t u) {
+      if (mark_[u] == s && u != vl && u != vr) ok = false;
+    });
+    return ok;
+  }
+
+  bool tryCollapse(uint32_t e, double cost, bool dryRun) {
+    const uint32_t h = es_[e].dir ? opp_[heOf_[e]] : heOf_[e];
     ownTooLong_ = false;
+    if (h == kNone || opp_[h] == kNone) return ++st_.rejectedLink, false;  // boundary edge (never free)
+    const uint32_t from = fv_[prv(h)], to = fv_[h];
+    const Vec3 p = es_[e].pos;
     if ((P(from) - P(to)).sqrnorm() > r2_) return ownTooLong_ = true, ++st_.rejectedLength, false;
-    if (cost > maxErr2_ * (quad_[from.idx()].area + quad_[to.idx()].area)) return ++st_.rejectedError, false;
-    const FH fl = om_.face_handle(h), fr = om_.face_handle(om_.opposite_halfedge_handle(h));
+    if (cost > maxErr2_ * (quad_[from].area + quad_[to].area)) return ++st_.rejectedError, false;
+    const uint32_t fl = h / 3, fr = opp_[h] / 3;
     faces_.clear(), aBefore_.clear(), aAfter_.clear();
-    for (FH f : {fl, fr}) {
-      if (!f.is_valid()) continue;
-      faces_.push_back(uint32_t(f.idx()));
+    for (uint32_t f : {fl, fr}) {
+      faces_.push_back(f);
       aBefore_.push_back(faceArea(f));
       aAfter_.push_back(0.0);
     }
     const bool moveTo = !(p == P(to));
     int bad = 0;  // 1: length, 2: flip
-    auto visit = [&](VH v, VH other) {
+    auto visit = [&](uint32_t v, uint32_t other) {
       const Vec3 pv = P(v);
-      for (auto hh : om_.voh_range(v)) {
-        const VH b = om_.to_vertex_handle(hh);
+      const uint32_t n = vf_.size(v);
+      const uint32_t* fs = vf_.data(v);
+      for (uint32_t i = 0; i < n; ++i) {
+        const uint32_t f = fs[i], k = corner(f, v);
+        const uint32_t* c = &fv_[3 * size_t(f)];
+        const uint32_t b = c[k == 2 ? 0 : k + 1];
         if (b != other && (p - P(b)).sqrnorm() > r2_) {
           bad = 1;
           return;
         }
-        const FH f = om_.face_handle(hh);
-        if (!f.is_valid() || f == fl || f == fr) continue;
-        const Vec3 pb = P(b), pc = P(om_.to_vertex_handle(om_.next_halfedge_handle(hh)));
+        if (opp_[3 * f + k] == kNone) {  // boundary edge entering v: its other end is a neighbour too
+          const uint32_t w = c[k == 0 ? 2 : k - 1];
+          if (w != other && (p - P(w)).sqrnorm() > r2_) {
+            bad = 1;
+            return;
+          }
+        }
+        if (f == fl || f == fr) continue;
+        const Vec3 pb = P(b), pc = P(c[k == 0 ? 2 : k - 1]);
         const Vec3 nOld = OpenMesh::cross(pb - pv, pc - pv), nNew = OpenMesh::cross(pb - p, pc - p);
         const double so = nOld.sqrnorm(), sn = nNew.sqrnorm();
         if (so > 0 && (!(OpenMesh::dot(nOld, nNew) > 0) || !(sn > 1e-24 * so))) {
           bad = 2;
           return;
         }
-        faces_.push_back(uint32_t(f.idx()));
+        faces_.push_back(f);
         aBefore_.push_back(0.5 * std::sqrt(so));
         aAfter_.push_back(0.5 * std::sqrt(sn));
       }
@@ -461,12 +678,12 @@ class Simplifier {
     if (!bad && moveTo) visit(to, from);
     if (bad == 1) return ++st_.rejectedLength, false;
     if (bad == 2) return ++st_.rejectedFlip, false;
-    if (!om_.is_collapse_ok(h)) return ++st_.rejectedLink, false;
+    if (!linkOk(h)) return ++st_.rejectedLink, false;
     if (dryRun) return true;
 
     // Pre-filtering weights (eq. 4.11) for this collapse, appended to the record.
     CollapseOp op;
-    op.from = uint32_t(from.idx()), op.to = uint32_t(to.idx());
+    op.from = from, op.to = to;
     op.pos[0] = p[0], op.pos[1] = p[1], op.pos[2] = p[2];
     op.first = uint32_t(rec_.entryFace.size());
     if (prefilterWeights(aBefore_.data(), aAfter_.data(), faces_.size(), cw_)) {
@@ -483,10 +700,10 @@ class Simplifier {
     rec_.ops.push_back(op);
     if (attrs_) applyOp(rec_, rec_.ops.back(), attrs_->data());
 
-    om_.collapse(h);
-    om_.set_point(to, p);
-    quad_[to.idx()] += quad_[from.idx()];
-    parent[from.idx()] = to.idx();
+    collapse(h);
+    P_[to] = p;
+    quad_[to] += quad_[from];
+    parent[from] = int32_t(to);
     ++st_.collapses;
 
     // Edges around `to`: new quadric and neighbourhood -> re-evaluate. Edges around its neighbours:
@@ -494,45 +711,74 @@ class Simplifier {
     // their placement too (marked dirty: re-evaluated when popped).
     // Lazy update: if the edge is in the heap with a key <= its new cost (the common case, quadrics
     // only grow), keep that entry and mark the edge dirty: it is re-evaluated when popped.
-    for (auto ee : om_.ve_range(to)) {
-      const uint32_t k = uint32_t(ee.idx());
-      rejected_[k] = 0, dirty_[k] = 0;
-      const double c = evalEdge(ee);
-      if (!std::isfinite(c)) {
-        ++stamp_[k], inHeap_[k] = 0;
-      } else if (inHeap_[k] && heapKey_[k] <= c) {
-        dirty_[k] = 1;
-      } else {
-        push(k, c);
-      }
-    }
     const bool vol = opt_.placement == Placement::Volume;
-    for (auto n : om_.vv_range(to)) {
-      for (auto ee : om_.ve_range(n)) {
-        const uint32_t k = uint32_t(ee.idx());
-        const HH hh = om_.halfedge_handle(ee, 0);
-        if (om_.from_vertex_handle(hh) == to || om_.to_vertex_handle(hh) == to) continue;
-        if (rejected_[k] == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
-          rejected_[k] = 0;
-          dirty_[k] = vol;
-          if (std::isfinite(cost_[k]) && !inHeap_[k]) push(k, cost_[k]);
-        } else if (vol) {
-          dirty_[k] = 1;
-        }
-      }
+    if (vol) {
+      updateSums(to);
+      forEachNeighbor(to, [&](uint32_t n) { updateSums(n); });
     }
+    forEachEdge(to, [&](uint32_t k) {
+      es_[k].rejected = 0, es_[k].dirty = 0;
+      const double c = evalEdge(k);
+      if (!std::isfinite(c)) heap_.remove(k);
+      else heap_.set(k, c);
+    });
+    forEachNeighbor(to, [&](uint32_t n) {
+      forEachEdge(n, [&](uint32_t k) {
+        const uint32_t hh = heOf_[k];
+        if (fv_[hh] == to || fv_[prv(hh)] == to) return;
+        if (es_[k].rejected == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
+          es_[k].rejected = 0;
+          es_[k].dirty = vol;
+          if (std::isfinite(es_[k].cost) && !heap_.contains(k)) heap_.set(k, es_[k].cost);
+        } else if (vol) {
+          es_[k].dirty = 1;
+        }
+      });
+    });
     return true;
   }
 
-  double faceArea(FH f) const {
-    auto hh = om_.halfedge_handle(f);
-    const Vec3 a = P(om_.to_vertex_handle(hh)), b = P(om_.to_vertex_handle(om_.next_halfedge_handle(hh))),
-               c = P(om_.from_vertex_handle(hh));
-    return 0.5 * OpenMesh::cross(b - a, c - a).norm();
+  // Collapses the interior halfedge h (from -> to): deletes its two faces, merges the edge pairs
+  // (from, x) / (to, x) of the two deleted faces into the (to, x) edge, and moves from's faces to `to`.
+  void collapse(uint32_t h) {
+    const uint32_t ho = opp_[h];
+    const uint32_t from = fv_[prv(h)], to = fv_[h];
+    const uint32_t fl = h / 3, fr = ho / 3;
+    const uint32_t hn = nxt(h), hp = prv(h), hon = nxt(ho), hop = prv(ho);
+    const uint32_t xl = fv_[hn], xr = fv_[hon];
+    auto merge = [&](uint32_t keepHe, uint32_t dropHe) {
+      // keepHe (in the deleted face) lies on the surviving edge (to, x); dropHe on the dying (from, x).
+      const uint32_t E = edgeOf_[keepHe], D = edgeOf_[dropHe];
+      const uint32_t a = opp_[keepHe], b = opp_[dropHe];
+      if (a != kNone) opp_[a] = b;
+      if (b != kNone) opp_[b] = a, edgeOf_[b] = E;
+      heOf_[E] = b != kNone ? b : a;
+      heOf_[D] = kNone;
+      heap_.remove(D);
+    };
+    merge(hn, hp);   // fl: (to, xl) keeps, (xl, from) drops
+    merge(hop, hon); // fr: (xr, to) keeps, (from, xr) drops
+    heOf_[edgeOf_[h]] = kNone;
+    heap_.remove(edgeOf_[h]);
+    faceAlive_[fl] = faceAlive_[fr] = 0;
+    vf_.remove(to, fl), vf_.remove(to, fr), vf_.remove(xl, fl), vf_.remove(xr, fr);
+    tmp_.assign(vf_.data(from), vf_.data(from) + vf_.size(from));
+    for (uint32_t f : tmp_) {
+      if (f == fl || f == fr) continue;
+      fv_[3 * size_t(f) + corner(f, from)] = to;
+      vf_.add(to, f);
+    }
+    vf_.clear(from);
   }
 
-  TriMesh& om_;
+  double faceArea(uint32_t f) const {
+    const uint32_t* c = &fv_[3 * size_t(f)];
+    const Vec3 &a = P(c[0]), &b = P(c[1]), &cc = P(c[2]);
+    return 0.5 * OpenMesh::cross(b - a, cc - a).norm();
+  }
+
   const Mesh& in_;
+  const TriMesh& iom_;
   const Options& opt_;
   Stats& st_;
   Interrupter& intr_;
@@ -540,13 +786,24 @@ class Simplifier {
   std::vector<double>* attrs_;
   double r2_ = 0, maxErr2_ = 0;
   bool ownTooLong_ = false;
-  std::vector<uint8_t> locked_, rejected_, dirty_, dir_, inHeap_;
-  std::vector<double> heapKey_;
+  std::vector<uint32_t> opp_, edgeOf_, heOf_;
+  VertexFaces vf_;
+  std::vector<uint32_t> mark_, tmp_;
+  uint32_t markStamp_ = 0;
+  // Per-edge state, packed (one cache line per edge).
+  struct EdgeState {
+    Vec3 pos{0, 0, 0};  // placement of the collapse
+    double cost = 0;    // its QEM cost (+inf: not collapsible)
+    uint8_t dir = 0;    // 1: collapse along the opposite of heOf_
+    uint8_t rejected = 0;  // 1: illegal at last try, 2: the edge itself too long
+    uint8_t dirty = 0;     // placement may be stale (volume): re-evaluate when popped
+  };
+  std::vector<EdgeState> es_;
+  std::vector<uint8_t> locked_;
   std::vector<Quadric> quad_;
-  std::vector<uint32_t> stamp_;
-  std::vector<double> cost_;
-  std::vector<Vec3> pos_;
-  std::vector<HeapEntry> heap_;
+  EdgeHeap heap_;
+  std::vector<VolumeSums> vsum_;
+  Vec3 origin_{0, 0, 0};
   std::vector<uint32_t> faces_;
   std::vector<double> aBefore_, aAfter_;
   CompactWeights cw_;
@@ -563,6 +820,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     throw InputError("Simplify: mesh too large (" + std::to_string(iom.n_faces()) + " faces)", in.sourceName);
   for (auto v : iom.vertices())
     if (iom.status(v).deleted()) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
+  for (auto f : iom.faces())
+    if (iom.status(f).deleted()) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
   for (auto v : iom.vertices()) {
@@ -582,70 +841,57 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   rec->inGeometry = geometryHash(in);
   rec->resolution = opt.resolution;
 
-  auto geo = std::make_shared<Mesh>(in);
-  TriMesh& om = geo->om;
-  OpenMesh::VPropHandleT<int32_t> origV;
-  OpenMesh::FPropHandleT<int32_t> origF;
-  om.add_property(origV);
-  om.add_property(origF);
-  for (auto v : om.vertices()) om.property(origV, v) = v.idx();
-  for (auto f : om.faces()) om.property(origF, f) = f.idx();
-
-  std::vector<int32_t> parent;
-  {
-    Simplifier s(om, in, opt, st, intr, *rec, inlineAttrs);
-    s.run();
-    parent = std::move(s.parent);
-  }
+  Simplifier s(in, opt, st, intr, *rec, inlineAttrs);
+  s.run();
   intr.checkpoint(0.99f);
-  om.garbage_collection();
 
-  // Maps input -> output.
-  std::vector<int32_t> newV(iom.n_vertices(), -1);
-  for (auto v : om.vertices()) newV[om.property(origV, v)] = v.idx();
-  rec->vertexMap.assign(iom.n_vertices(), -1);
-  for (size_t v = 0; v < parent.size(); ++v) {
+  // Output geometry: surviving vertices and faces in input order, corners in the input's order.
+  const size_t nv = iom.n_vertices(), nf = iom.n_faces();
+  std::vector<int32_t> newV(nv, -1);
+  int32_t nvo = 0;
+  for (size_t v = 0; v < nv; ++v)
+    if (s.parent[v] < 0) newV[v] = nvo++;
+  size_t nfo = 0;
+  for (size_t f = 0; f < nf; ++f) nfo += s.faceAlive_[f];
+  auto geo = std::make_shared<Mesh>();
+  TriMesh& om = geo->om;
+  om.reserve(size_t(nvo), size_t(nvo) + nfo + 16, nfo);
+  for (size_t v = 0; v < nv; ++v)
+    if (newV[v] >= 0) om.add_vertex(s.P_[v]);
+  rec->vertexMap.assign(nv, -1);
+  for (size_t v = 0; v < nv; ++v) {
     int32_t r = int32_t(v);
-    while (parent[r] >= 0) r = parent[r];
+    while (s.parent[r] >= 0) r = s.parent[r];
     rec->vertexMap[v] = newV[r];
     if (newV[r] < 0) throw ComputeError("Simplify: internal error, vertex " + std::to_string(v) + " lost");
   }
-  rec->faceMap.assign(iom.n_faces(), -1);
-  rec->outFaceSource.resize(om.n_faces());
-  rec->outCornerSource.resize(om.n_faces() * 3);
-  for (auto f : om.faces()) {
-    const int32_t F = om.property(origF, f);
+  rec->faceMap.assign(nf, -1);
+  rec->outFaceSource.resize(nfo);
+  rec->outCornerSource.resize(nfo * 3);
+  for (size_t F = 0; F < nf; ++F) {
+    if (!s.faceAlive_[F]) continue;
+    const uint32_t* c = &s.fv_[3 * F];
+    const int c0 = newV[c[0]], c1 = newV[c[1]], c2 = newV[c[2]];
+    // As deserializeMesh: add (c2, c0, c1), then make the halfedge pointing to c0 the face's first.
+    const FH f = om.add_face(TriMesh::VertexHandle(c2), TriMesh::VertexHandle(c0), TriMesh::VertexHandle(c1));
+    if (!f.is_valid())
+      throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
+    HH h = om.halfedge_handle(f);
+    while (om.to_vertex_handle(h).idx() != c0) h = om.next_halfedge_handle(h);
+    om.set_halfedge_handle(f, h);
+    geo->setDefaultAttributes(f);
+    const FH iF = FH(int(F));
+    om.property(geo->macro, f) = iom.property(in.macro, iF);
+    om.property(geo->source, f) = iom.property(in.source, iF);
+    HH ih = iom.halfedge_handle(iF);
+    for (int k = 0; k < 3; ++k) {
+      om.set_texcoord2D(h, iom.texcoord2D(ih));
+      h = om.next_halfedge_handle(h), ih = iom.next_halfedge_handle(ih);
+      rec->outCornerSource[3 * size_t(f.idx()) + k] = uint32_t(3 * F + k);
+    }
     rec->faceMap[F] = f.idx();
     rec->outFaceSource[f.idx()] = uint32_t(F);
-    // Output corner k (from halfedge_handle(f)) <- input corner with the same (mapped) vertex.
-    int32_t inV[3];
-    auto ih = iom.halfedge_handle(iom.face_handle(F));
-    for (int k = 0; k < 3; ++k) inV[k] = rec->vertexMap[iom.to_vertex_handle(ih).idx()], ih = iom.next_halfedge_handle(ih);
-    auto oh = om.halfedge_handle(f);
-    const int32_t v0 = om.to_vertex_handle(oh).idx();
-    int s = 0;
-    while (s < 3 && inV[s] != v0) ++s;
-    if (s == 3) throw ComputeError("Simplify: internal error, output face " + std::to_string(f.idx()) + " lost its corners");
-    for (int k = 0; k < 3; ++k) {
-      if (inV[(s + k) % 3] != om.to_vertex_handle(oh).idx())
-        throw ComputeError("Simplify: internal error, output face " + std::to_string(f.idx()) + " corner order");
-      rec->outCornerSource[3 * size_t(f.idx()) + k] = uint32_t(3 * F + (s + k) % 3);
-      oh = om.next_halfedge_handle(oh);
-    }
   }
-  om.remove_property(origV);
-  om.remove_property(origF);
-  // The record holds geometry only: default reflectance, no materials (replay takes them from its input).
-  for (auto f : om.faces()) {
-    const uint8_t mac = om.property(geo->macro, f);
-    const int32_t src = om.property(geo->source, f);
-    geo->setDefaultAttributes(f);
-    om.property(geo->macro, f) = mac;
-    om.property(geo->source, f) = src;
-  }
-  geo->materials.clear();
-  geo->colorSpace.clear();
-  geo->sourceName.clear();
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();
   rec->geometry = std::move(geo);
@@ -663,10 +909,46 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
     throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
                      attributed.sourceName);
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
-  std::vector<double> attrs = gatherAttributes(attributed);
+  // Only the faces named by the log are filtered: they get a dense slot (in order of first use) and
+  // the same arithmetic as applyOp; every other face keeps its input attributes (a float -> double ->
+  // float round trip is exact, so this equals filtering all faces). Cost O(entries) + O(output faces).
+  constexpr uint32_t kNoSlot = 0xffffffffu;
+  std::vector<uint32_t> slot(rec.inFaces, kNoSlot);
+  std::vector<double> attrs;
+  for (uint32_t F : rec.entryFace) {
+    if (slot[F] != kNoSlot) continue;
+    slot[F] = uint32_t(attrs.size() / kChannels);
+    const FH fh = FH(int(F));
+    const Rgb& al = iom.property(attributed.albedo, fh);
+    const Rgb& sp = iom.property(attributed.specular, fh);
+    const Sggx& sg = iom.property(attributed.sggx, fh);
+    for (int c = 0; c < 3; ++c) attrs.push_back(al[c]);
+    for (int c = 0; c < 3; ++c) attrs.push_back(sp[c]);
+    attrs.push_back(iom.property(attributed.coverage, fh));
+    for (int c = 0; c < 6; ++c) attrs.push_back(sg[c]);
+  }
   for (size_t i = 0; i < rec.ops.size(); ++i) {
     if ((i & 16383) == 16383) intr.checkpoint(float(i) / float(rec.ops.size()));
-    applyOp(rec, rec.ops[i], attrs.data());
+    const CollapseOp& op = rec.ops[i];
+    if (op.nG == 0) continue;
+    // Same operations as applyOp, addressed through the slots.
+    double e[kChannels] = {};
+    double csum = 0;
+    const uint32_t* face = rec.entryFace.data() + op.first;
+    const float* wt = rec.entryWeight.data() + op.first;
+    for (uint32_t k = 0; k < op.nL; ++k) {
+      const double c = wt[k];
+      const double* sr = attrs.data() + size_t(slot[face[k]]) * kChannels;
+      csum += c;
+      for (int q = 0; q < kChannels; ++q) e[q] += c * sr[q];
+    }
+    const double inv = 1.0 / csum;
+    for (int q = 0; q < kChannels; ++q) e[q] *= inv;
+    for (uint32_t g = op.nL; g < op.nL + op.nG; ++g) {
+      const double a = wt[g], b = 1.0 - a;
+      double* d = attrs.data() + size_t(slot[face[g]]) * kChannels;
+      for (int q = 0; q < kChannels; ++q) d[q] = a * d[q] + b * e[q];
+    }
   }
   auto out = std::make_shared<Mesh>(*rec.geometry);
   out->materials = attributed.materials;
@@ -675,13 +957,21 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
   TriMesh& om = out->om;
   for (auto f : om.faces()) {
     const uint32_t F = rec.outFaceSource[f.idx()];
-    const double* d = &attrs[size_t(F) * kChannels];
     Rgb& al = om.property(out->albedo, f);
     Rgb& sp = om.property(out->specular, f);
     Sggx& s = om.property(out->sggx, f);
-    for (int c = 0; c < 3; ++c) al[c] = float(d[c]), sp[c] = float(d[3 + c]);
-    om.property(out->coverage, f) = float(d[6]);
-    for (int c = 0; c < 6; ++c) s[c] = float(d[7 + c]);
+    if (slot[F] == kNoSlot) {
+      const FH fh = FH(int(F));
+      al = iom.property(attributed.albedo, fh);
+      sp = iom.property(attributed.specular, fh);
+      s = iom.property(attributed.sggx, fh);
+      om.property(out->coverage, f) = iom.property(attributed.coverage, fh);
+    } else {
+      const double* d = &attrs[size_t(slot[F]) * kChannels];
+      for (int c = 0; c < 3; ++c) al[c] = float(d[c]), sp[c] = float(d[3 + c]);
+      om.property(out->coverage, f) = float(d[6]);
+      for (int c = 0; c < 6; ++c) s[c] = float(d[7 + c]);
+    }
     om.property(out->material, f) = iom.property(attributed.material, iom.face_handle(int(F)));
     auto oh = om.halfedge_handle(f);
     for (int k = 0; k < 3; ++k) {

@@ -23,7 +23,7 @@
 //     Sub-resolution faces therefore keep their geometry and attributes exactly, and open boundaries
 //     (e.g. the uncapped ends of branch cylinders, UV-unwelded seams) stay where they are.
 //   - A collapse is legal iff: the collapsed edge and every resulting edge are no longer than r; the link
-//     condition holds (OpenMesh is_collapse_ok: output stays a 2-manifold); no surviving face flips
+//     condition holds (the checks of OpenMesh's is_collapse_ok, on the compact structure: output stays a 2-manifold); no surviving face flips
 //     (old·new normal > 0) or degenerates; the optional max_error guard holds.
 //   - Priority: QEM cost (area-weighted plane quadrics), ties broken by edge index. Deterministic.
 #pragma once
@@ -42,8 +42,8 @@
 
 namespace lodgraph {
 
-// One collapse of the log. Vertex/face ids are indices of the *input* mesh (OpenMesh does not reuse
-// indices before garbage collection). Entries [first, first+nL) are the L faces with positive excess
+// One collapse of the log. Vertex/face ids are indices of the *input* mesh (the collapse loop runs on a
+// compact indexed copy that never renumbers). Entries [first, first+nL) are the L faces with positive excess
 // and their weights c_k (eq. 4.11); entries [first+nL, first+nL+nG) are the G faces with their own
 // weight a_j = w_j / w'_j. New attribute of j in G: a_j f_j + (1 - a_j) sum_k c_k f_k; faces in L keep
 // theirs (w^j_j = 1).
@@ -111,6 +111,7 @@ struct Stats {
   size_t collapses = 0, outputFaces = 0, outputVertices = 0;
   size_t rejectedLength = 0, rejectedLink = 0, rejectedFlip = 0, rejectedError = 0;
   size_t heapPops = 0;
+  size_t evaluations = 0;  // placement + cost evaluations (diagnostic; not in toJson)
   size_t legalLeft = 0;  // only with Options::verifyTermination
   nlohmann::json toJson() const;
 };

@@ -49,7 +49,12 @@ NodeType makeVoxelAggregateNodeType() {
     p.lod = int(ctx.getInt("lod"));
     p.writeColor = ctx.getBool("write_color");
     auto fa = voxel::FaceAttributes::fromMesh(*mesh);
-    auto attrs = voxel::aggregateHits(*hits, fa, p, ctx.interrupter());
+    // Density fits are cached per block of voxels (ComputeContext::cachedItem), so a colour-only
+    // texture edit (same Pocc and SGGX) re-aggregates the albedos without re-fitting densities.
+    voxel::ItemCache cache = [&ctx](const Hash128& k, const std::function<std::vector<uint8_t>()>& make) {
+      return ctx.cachedItem(k, make);
+    };
+    auto attrs = voxel::aggregateHits(*hits, fa, p, ctx.interrupter(), &cache);
     int res = voxelResolution(*mesh, hits->voxelSize);
     auto vol = voxel::buildVolume(*hits, attrs, p, mesh->colorSpace, res);
     auto stats = std::make_shared<Table>();

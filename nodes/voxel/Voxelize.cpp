@@ -2,7 +2,9 @@
 #include "voxel/Voxelize.hpp"
 
 #include <cmath>
+#include <cstdio>
 
+#include "voxel/voxel_budget.hpp"
 #include "voxel/voxel_hits.hpp"
 
 namespace lodgraph {
@@ -76,12 +78,18 @@ NodeType makeVoxelizeNodeType() {
   t.params = {
       floatParam("voxel_size", nullptr, 0.0, 1e30, "world units",
                  "Voxel size r (= ray length). Required; > 0.", true),
-      intParam("rays", 200, 1, 65535, "rays", "Rays per candidate voxel (Algorithm 1's nbRays). Default 200 (paper)."),
+      intParam("rays", 200, 1, 65535, "rays", "Rays per candidate voxel (Algorithm 1's nbRays). Default 200 (paper). With sampling = sobol, 128 rays "
+               "give a lower RMS Pocc error than 200 random rays (oak_medium, tests/unit/test_voxel_sobol.cpp), "
+               "so 128 is the safe lower setting there."),
       intParam("seed", 0, 0, 9007199254740991.0, "", "Random seed (counter-based RNG per voxel and ray). Default 0."),
       origin,
-      enumParam("sampling", "random", {"random", "naive"},
-                "Ray origins: random = Algorithm 1 (cube + Gaussian, artifact-free); naive = uniform in the voxel "
-                "cube only (the aliasing baseline of Fig. 11a). Default random."),
+      enumParam("sampling", "random", {"random", "sobol", "naive"},
+                "Ray sampling: random = Algorithm 1 with i.i.d. random numbers (cube + Gaussian origins, uniform "
+                "directions; artifact-free); sobol = the same distribution drawn from a per-voxel Owen-scrambled 5-D "
+                "Sobol sequence (directions from 2 dims, each origin axis from 1 dim by the exact inverse CDF of "
+                "cube + Gaussian; unbiased, keeps the Fig. 11 property, and 128 sobol rays give a lower RMS Pocc error than "
+                "200 random rays on oak_medium, tests/unit/test_voxel_sobol.cpp); naive = uniform in the voxel cube, "
+                "rays clipped to it (the aliasing baseline of Fig. 11a). Default random."),
       enumParam("faces", "all", {"all", "sub_resolution", "select"},
                 "Faces to voxelize: all; sub_resolution = faces with macro == 0; select = faces whose 'select' "
                 "input value is nonzero. Default all."),
@@ -91,6 +99,12 @@ NodeType makeVoxelizeNodeType() {
                "random subset since rays are i.i.d.; Pocc still uses every ray; tested). N > 0 traces occlusion rays for "
                "all rays and closest-hit rays only for the subset (1.8-2.4x faster measured on the 280k-triangle oak). Default 0."),
   };
+  // Resource limit (issue #9): checked before anything is allocated.
+  t.params.push_back(intParam(
+      "max_voxels", 250000000, 1, 9007199254740991.0, "candidate voxels",
+      "Refuse to run when a conservative upper bound of the candidate voxels (from the triangles' extents and "
+      "areas, computed without enumerating them) exceeds this. At ~64 bytes per candidate voxel the default "
+      "2.5e8 (~15 GiB) fits a 24 GiB machine; raise it on bigger machines. Does not change results."));
   t.validate = [](const Json& params) {
     if (params.contains("origin")) {
       for (auto& x : params.at("origin"))
@@ -113,8 +127,27 @@ NodeType makeVoxelizeNodeType() {
     const Json& o = ctx.params().at("origin");
     if (!o.is_array() || o.size() != 3) throw ParamError("origin", "must be [x, y, z]");
     for (int a = 0; a < 3; ++a) p.origin[a] = o[a].get<double>();
-    p.sampling = ctx.getString("sampling") == "naive" ? voxel::Sampling::Naive : voxel::Sampling::Random;
+    const std::string sm = ctx.getString("sampling");
+    p.sampling = sm == "naive" ? voxel::Sampling::Naive : sm == "sobol" ? voxel::Sampling::Sobol : voxel::Sampling::Random;
     p.attributeHits = int(ctx.getInt("attribute_hits"));
+    {
+      // OpenVDB's linear transforms (the volume grids) refuse a scale determinant r^3 < 3e-15.
+      if (p.voxelSize * p.voxelSize * p.voxelSize < 3e-15)
+        throw ParamError("voxel_size", "voxel_size " + Json(p.voxelSize).dump() +
+                                           " is below the smallest voxel size of an OpenVDB grid (r^3 >= 3e-15, r >= 1.45e-5 "
+                                           "world units): scale the asset up or use a coarser voxel size");
+      const double bound = voxel::candidateVoxelUpperBound(soup, p.voxelSize, p.origin, p.sampling);
+      const double cap = double(ctx.getInt("max_voxels"));
+      if (bound > cap) {
+        char msg[512];
+        std::snprintf(msg, sizeof msg,
+                      "voxel_size %g would create up to ~%.2g candidate voxels for %zu triangles (~%.3g GiB at %g bytes "
+                      "each), more than max_voxels = %.4g: raise voxel_size (or max_voxels on a bigger machine)",
+                      p.voxelSize, bound, soup.triangles.size(), bound * voxel::kBytesPerCandidateVoxel / double(1ull << 30),
+                      voxel::kBytesPerCandidateVoxel, cap);
+        throw ParamError("voxel_size", msg);
+      }
+    }
     // Identical records either way (tested); occlusion queries are ~3x cheaper than closest-hit ones in
     // dense foliage, so with an attribute subset only the subset's rays pay for a closest-hit query.
     p.trace = p.attributeHits > 0 ? voxel::TraceMode::OccludedThenIntersect : voxel::TraceMode::Packet16;

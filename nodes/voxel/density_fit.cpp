@@ -1,5 +1,7 @@
 // Density fit and attribute aggregation for the voxelizer: paper Sec. 5.4 (density from Pocc with
 // microflakes/SGGX) and Sec. 5.2 (attributes of the hits, each weighted equally). See density_fit.hpp.
+#include <atomic>
+#include <cstring>
 #include "voxel/density_fit.hpp"
 
 #include <algorithm>
@@ -202,38 +204,80 @@ FaceAttributes FaceAttributes::fromMesh(const Mesh& m) {
 }
 
 std::vector<VoxelAttributes> aggregateHits(const VoxelHits& h, const FaceAttributes& fa, const AggregateParams& p,
-                                           Interrupter& intr) {
+                                           Interrupter& intr, const ItemCache* cache) {
   if (h.faceCount != fa.albedo.size())
     throw InputError("voxel hits refer to a mesh with " + std::to_string(h.faceCount) + " faces, but the attribute mesh has " +
                      std::to_string(fa.albedo.size()));
   OctantQuadrature q(p.quadratureOrder);
   std::vector<VoxelAttributes> out(h.voxelCount());
   const size_t n = h.voxelCount();
-  constexpr size_t kBatch = 65536;
-  for (size_t b0 = 0; b0 < n; b0 += kBatch) {
-    intr.checkpoint(float(b0) / float(std::max<size_t>(n, 1)));
-    size_t b1 = std::min(n, b0 + kBatch);
-    tbb::parallel_for(b0, b1, [&](size_t v) {
-      VoxelAttributes& a = out[v];
-      a.coord = h.coords[v];
-      double total = 0;
-      for (uint32_t k = h.begin[v]; k < h.begin[v + 1]; ++k) {
-        uint32_t f = h.faces[k];
-        double c = h.counts[k];
-        total += c;
-        for (int i = 0; i < 3; ++i) {
-          a.albedo[i] += c * fa.albedo[f][i];
-          a.specular[i] += c * fa.specular[f][i];
-        }
-        for (int i = 0; i < 6; ++i) a.sggxMean[i] += c * fa.sggx[f][i];
+  // Pass 1 (cheap): equal-weight means of the first-hit attributes, and Pocc.
+  tbb::parallel_for(size_t(0), n, [&](size_t v) {
+    VoxelAttributes& a = out[v];
+    a.coord = h.coords[v];
+    double total = 0;
+    for (uint32_t k = h.begin[v]; k < h.begin[v + 1]; ++k) {
+      uint32_t f = h.faces[k];
+      double c = h.counts[k];
+      total += c;
+      for (int i = 0; i < 3; ++i) {
+        a.albedo[i] += c * fa.albedo[f][i];
+        a.specular[i] += c * fa.specular[f][i];
       }
-      for (auto& x : a.albedo) x /= total;
-      for (auto& x : a.specular) x /= total;
-      for (auto& x : a.sggxMean) x /= total;
-      a.pocc = double(h.hits[v]) / double(h.rays[v]);
-      a.fit = fitDensity(std::min(a.pocc, poccCap(h.rays[v])), a.sggxMean, h.voxelSize, q);
-    });
-  }
+      for (int i = 0; i < 6; ++i) a.sggxMean[i] += c * fa.sggx[f][i];
+    }
+    for (auto& x : a.albedo) x /= total;
+    for (auto& x : a.specular) x /= total;
+    for (auto& x : a.sggxMean) x /= total;
+    a.pocc = double(h.hits[v]) / double(h.rays[v]);
+  });
+  // Pass 2 (costly): the density fits, per block of voxels; with a cache, a block whose inputs (capped
+  // Pocc, mean SGGX, ray length, quadrature) are unchanged is loaded instead of fitted.
+  const size_t kBlock = std::max<size_t>(1, p.fitBlock);
+  constexpr size_t kRecord = sizeof(double) + sizeof(int32_t);  // density, iterations
+  const size_t blocks = (n + kBlock - 1) / kBlock;
+  std::atomic<size_t> done{0};
+  tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+    const size_t v0 = b * kBlock, v1 = std::min(n, v0 + kBlock);
+    auto fitBlock = [&] {
+      std::vector<uint8_t> bytes((v1 - v0) * kRecord);
+      for (size_t v = v0; v < v1; ++v) {
+        VoxelAttributes& a = out[v];
+        a.fit = fitDensity(std::min(a.pocc, poccCap(h.rays[v])), a.sggxMean, h.voxelSize, q);
+        int32_t it = a.fit.iterations;
+        std::memcpy(&bytes[(v - v0) * kRecord], &a.fit.density, sizeof(double));
+        std::memcpy(&bytes[(v - v0) * kRecord + sizeof(double)], &it, sizeof it);
+      }
+      return bytes;
+    };
+    if (!cache) {
+      fitBlock();
+    } else {
+      Hasher key;
+      key.add(std::string_view("density-fit-block-v1")).add(int64_t(p.quadratureOrder)).add(h.voxelSize);
+      for (size_t v = v0; v < v1; ++v) {
+        key.add(std::min(out[v].pocc, poccCap(h.rays[v])));
+        for (double x : out[v].sggxMean) key.add(x);
+      }
+      bool fitted = false;
+      std::vector<uint8_t> bytes = (*cache)(key.digest(), [&] {
+        fitted = true;
+        return fitBlock();
+      });
+      if (bytes.size() != (v1 - v0) * kRecord) throw ComputeError("density fit cache item of the wrong size");
+      if (!fitted)
+        for (size_t v = v0; v < v1; ++v) {
+          VoxelAttributes& a = out[v];
+          a.fit = fitDensity(0.0, a.sggxMean, h.voxelSize, q);  // the normalised S only (no solve)
+          int32_t it;
+          std::memcpy(&a.fit.density, &bytes[(v - v0) * kRecord], sizeof(double));
+          std::memcpy(&it, &bytes[(v - v0) * kRecord + sizeof(double)], sizeof it);
+          a.fit.iterations = it;
+        }
+    }
+    size_t d = done.fetch_add(v1 - v0) + (v1 - v0);
+    intr.checkpoint(float(d) / float(std::max<size_t>(n, 1)));
+  });
   intr.checkpoint(1.f);
   return out;
 }

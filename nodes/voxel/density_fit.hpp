@@ -12,6 +12,8 @@
 // fully occluded voxel gets a finite density (for S = I: ρ·l = ln(2·rays)).
 #pragma once
 #include <array>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,6 +22,7 @@
 
 #include "lodgraph/data/mesh.hpp"
 #include "lodgraph/data/volume.hpp"
+#include "lodgraph/hash.hpp"
 #include "lodgraph/interrupter.hpp"
 #include "voxel/voxel_hits.hpp"
 
@@ -60,6 +63,7 @@ struct AggregateParams {
   int quadratureOrder = 12;
   int lod = 0;
   bool writeColor = true;
+  size_t fitBlock = 16384;  // voxels per cached density-fit block (see aggregateHits)
 };
 
 // Per-face attribute arrays (face index = the ids in the record).
@@ -70,8 +74,14 @@ struct FaceAttributes {
   static FaceAttributes fromMesh(const Mesh& m);
 };
 
+// A per-item cache (ComputeContext::cachedItem): returns the bytes stored under a key, or make()'s.
+using ItemCache = std::function<std::vector<uint8_t>(const Hash128&, const std::function<std::vector<uint8_t>()>&)>;
+
+// With `cache`, the density fits (the costly part) are cached per block of voxels, keyed by the block's
+// capped Pocc and mean SGGX values: a re-aggregation whose SGGX is unchanged (a colour-only texture
+// edit) re-uses them. The result is the same bytes with or without a cache.
 std::vector<VoxelAttributes> aggregateHits(const VoxelHits& hits, const FaceAttributes& fa, const AggregateParams& p,
-                                           Interrupter& intr);
+                                           Interrupter& intr, const ItemCache* cache = nullptr);
 // Builds the grids (density, albedo [+ color], specular_albedo, sggx_diag, sggx_offdiag) and metadata.
 std::shared_ptr<Volume> buildVolume(const VoxelHits& hits, const std::vector<VoxelAttributes>& attrs,
                                     const AggregateParams& p, const std::string& colorSpace, int resolution);

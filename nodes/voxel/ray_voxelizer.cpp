@@ -13,6 +13,7 @@
 
 #include "lodgraph/data/volume.hpp"
 #include "lodgraph/error.hpp"
+#include "voxel/qmc.hpp"
 #include "voxel/voxel_embree.hpp"
 
 namespace lodgraph::voxel {
@@ -119,29 +120,109 @@ inline float truncNormal(const InvNormalTable& t, float u) {  // u in [0,1)
 }
 }  // namespace
 
-RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s) {
-  CounterRng rng(mix64(key + 0x632be59bd9b4e019ULL * (uint64_t(j) + 1)));
-  uint64_t a = rng.next(), b = rng.next();
+const char* samplingName(Sampling s) {
+  return s == Sampling::Naive ? "naive" : s == Sampling::Sobol ? "sobol" : "random";
+}
+
+namespace {
+// The unscrambled Sobol points of the first kSobolTableSize ray indices (20 KB), beyond that computed.
+constexpr uint32_t kSobolTableSize = 1024;
+struct SobolTable {
+  uint32_t x[kSobolTableSize][5];
+  SobolTable() {
+    for (uint32_t j = 0; j < kSobolTableSize; ++j)
+      for (int d = 0; d < 5; ++d) x[j][d] = qmc::sobol(j, d);
+  }
+};
+const SobolTable& sobolTable() {
+  static const SobolTable t;
+  return t;
+}
+const qmc::CubeGaussInverseCdf& cubeGaussInverse() {
+  static const qmc::CubeGaussInverseCdf t(kGaussSigma, kGaussTrunc);
+  return t;
+}
+}  // namespace
+
+VoxelRaySampler::VoxelRaySampler(uint64_t k, const std::array<double, 3>& c, double rr, Sampling ss)
+    : key(k), centre(c), r(rr), s(ss) {
+  for (int d = 0; d < 5; ++d) scramble[d] = 0;
+  if (s == Sampling::Sobol) {
+    uint64_t a = mix64(key ^ 0x3c6ef372fe94f82bULL), b = mix64(a ^ 0xa54ff53a5f1d36f1ULL),
+             c2 = mix64(b ^ 0x510e527fade682d1ULL);
+    scramble[0] = uint32_t(a);
+    scramble[1] = uint32_t(a >> 32);
+    scramble[2] = uint32_t(b);
+    scramble[3] = uint32_t(b >> 32);
+    scramble[4] = uint32_t(c2);
+  }
+}
+
+namespace {
+// The body of VoxelRaySampler::sample, forced inline into the ray-casting loop.
+[[gnu::always_inline]] inline RaySample sampleImpl(const VoxelRaySampler& vs, uint32_t j) {
+  const uint64_t key = vs.key;
+  const auto& centre = vs.centre;
+  const double r = vs.r;
+  const Sampling s = vs.s;
+  const uint32_t* scramble = vs.scramble;
   RaySample out;
+  if (s == Sampling::Sobol) {
+    // Point j of this voxel's Owen-scrambled Sobol sequence (qmc.hpp).
+    uint32_t x[5] = {0, 0, 0, 0, 0};
+    if (j < kSobolTableSize) {
+      const uint32_t* t = sobolTable().x[j];
+      for (int d = 0; d < 5; ++d) x[d] = t[d];
+    } else {
+      const auto& M = qmc::sobolMatrices();
+      for (int k = 0; (j >> k) != 0; ++k)
+        if ((j >> k) & 1u)
+          for (int d = 0; d < 5; ++d) x[d] ^= M.v[d][k];
+    }
+    // Origin axes from dims 0-2, direction from dims 3 (cos theta) and 4 (azimuth): of the assignments
+    // measured (tests/unit/test_voxel_sobol.cpp, plane and oak_medium RMS) the lowest error.
+    float u0 = float(qmc::owenScramble(x[3], scramble[3]) >> 8) * 0x1p-24f;
+    float u1 = float(qmc::owenScramble(x[4], scramble[4]) >> 8) * 0x1p-24f;
+    float z = 1.f - 2.f * u0;
+    float sxy = std::sqrt(std::max(0.f, 1.f - z * z));
+    float phi = 6.2831853071795864f * u1;
+    out.dir = {sxy * std::cos(phi), sxy * std::sin(phi), z};
+    const auto& inv = cubeGaussInverse();
+    for (int a = 0; a < 3; ++a) {
+      double u = double(qmc::owenScramble(x[a], scramble[a])) * 0x1p-32;
+      out.org[a] = float(centre[a] + inv(u) * r);
+    }
+    out.tfar = float(r);
+    return out;
+  }
+  // Counter-based stream of the ray: value k is mix64(base + k·golden) (CounterRng). Values 1 (z) and
+  // 2 (azimuth disc point) are followed by one value per rejected disc point, then the cube (and the
+  // Gaussian) values. Values 3-5 are computed speculatively for the no-rejection case (pi/4 of the
+  // rays) so that the independent hashes overlap; the stream is the same either way.
+  CounterRng rng(mix64(key + 0x632be59bd9b4e019ULL * (uint64_t(j) + 1)));
+  auto at = [&](uint64_t k) { return mix64(rng.base + k * 0x9e3779b97f4a7c15ULL); };
+  uint64_t a = at(1), b = at(2), d = at(3), e = at(4), g = at(5);
   float z = 1.f - 2.f * u24(a, 0);
   float sxy = std::sqrt(std::max(0.f, 1.f - z * z));
   // Uniform azimuth via a uniform point in the unit disc (rejection, acceptance pi/4).
-  float px, py, q;
-  uint64_t c = b;
-  for (;;) {
-    px = 2.f * u24(c, 0) - 1.f;
-    py = 2.f * u24(c, 1) - 1.f;
-    q = px * px + py * py;
-    if (q < 1.f && q > 1e-12f) break;
-    c = rng.next();
+  float px = 2.f * u24(b, 0) - 1.f, py = 2.f * u24(b, 1) - 1.f, q = px * px + py * py;
+  if (!(q < 1.f && q > 1e-12f)) {
+    uint64_t k = 2;
+    do {
+      uint64_t c = at(++k);
+      px = 2.f * u24(c, 0) - 1.f;
+      py = 2.f * u24(c, 1) - 1.f;
+      q = px * px + py * py;
+    } while (!(q < 1.f && q > 1e-12f));
+    d = at(k + 1);
+    e = at(k + 2);
+    g = at(k + 3);
   }
   float inv = 1.f / q;
   out.dir = {sxy * (px * px - py * py) * inv, sxy * 2.f * px * py * inv, z};
-  uint64_t d = rng.next(), e = rng.next();
   float off[3] = {u24(d, 0) - 0.5f, u24(d, 1) - 0.5f, u24(e, 0) - 0.5f};
   if (s == Sampling::Random) {
     const InvNormalTable& t = invNormal();
-    uint64_t g = rng.next();
     off[0] += float(kGaussSigma) * truncNormal(t, u24(e, 1));
     off[1] += float(kGaussSigma) * truncNormal(t, u24(g, 0));
     off[2] += float(kGaussSigma) * truncNormal(t, u24(g, 1));
@@ -158,6 +239,13 @@ RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centr
     out.tfar = float(std::max(0.0, t) * r);
   }
   return out;
+}
+}  // namespace
+
+RaySample VoxelRaySampler::sample(uint32_t j) const { return sampleImpl(*this, j); }
+
+RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s) {
+  return VoxelRaySampler(key, centre, r, s).sample(j);
 }
 
 // ---- Embree scene ------------------------------------------------------------------------------
@@ -281,6 +369,7 @@ void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_
   const double r = p.voxelSize;
   const uint64_t key = voxelKey(c, p.seed);
   const auto centre = voxelCentre(c, p.origin, r);
+  const VoxelRaySampler sampler(key, centre, r, p.sampling);
   AlphaContext ctx;
   rtcInitIntersectContext(&ctx.base);
   ctx.key = key;
@@ -308,7 +397,7 @@ void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_
           continue;
         }
         valid[l] = -1;
-        RaySample s = sampleRay(key, j, centre, r, p.sampling);
+        RaySample s = sampleImpl(sampler, j);
         rh.ray.org_x[l] = s.org[0]; rh.ray.org_y[l] = s.org[1]; rh.ray.org_z[l] = s.org[2];
         rh.ray.dir_x[l] = s.dir[0]; rh.ray.dir_y[l] = s.dir[1]; rh.ray.dir_z[l] = s.dir[2];
         rh.ray.tnear[l] = 0.f; rh.ray.tfar[l] = s.tfar; rh.ray.time[l] = 0.f; rh.ray.mask[l] = 0xFFFFFFFFu;
@@ -325,7 +414,7 @@ void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_
     }
   }
   for (uint32_t j = 0; p.trace != TraceMode::Packet16 && j < uint32_t(p.rays); ++j) {
-    RaySample s = sampleRay(key, j, centre, r, p.sampling);
+    RaySample s = sampleImpl(sampler, j);
     if (p.trace == TraceMode::OccludedThenIntersect) {
       RTCRay ray;
       ray.org_x = s.org[0]; ray.org_y = s.org[1]; ray.org_z = s.org[2];
@@ -386,7 +475,7 @@ VoxelHits emptyRecord(const TriangleSoup& soup, const VoxelizeParams& p) {
   h.origin = p.origin;
   h.raysPerVoxel = uint32_t(p.rays);
   h.seed = p.seed;
-  h.sampling = p.sampling == Sampling::Naive ? "naive" : "random";
+  h.sampling = samplingName(p.sampling);
   h.faceCount = soup.faceCount;
   h.begin.push_back(0);
 

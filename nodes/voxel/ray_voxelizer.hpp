@@ -31,7 +31,11 @@
 
 namespace lodgraph::voxel {
 
-enum class Sampling { Random, Naive };
+// Random: Algorithm 1 with i.i.d. counter-based random numbers. Naive: the cube baseline of Fig. 11a.
+// Sobol: Algorithm 1's distribution sampled by a per-voxel Owen-scrambled 5-D Sobol sequence (qmc.hpp):
+// same expectation (unbiased), lower variance, so fewer rays give the same Pocc error.
+enum class Sampling { Random, Naive, Sobol };
+const char* samplingName(Sampling s);
 // How rays are traced. Intersect: rtcIntersect1 for every ray. OccludedThenIntersect: rtcOccluded1
 // for every ray (Pocc), then rtcIntersect1 only for rays that are occluded (first-hit face). Both
 // give identical records (same rays, same alpha decisions).
@@ -93,7 +97,20 @@ struct RaySample {
 // Gaussian offsets: the inverse CDF of N(0,1) truncated to [-3,3], tabulated (8192 intervals, linear
 // interpolation; the exact table CDF is piecewise linear, a valid smooth pdf, so Σ_i D_i stays
 // constant: Sec. 5.3 holds for the convolution of the cube with any pdf).
+// Sobol: see qmc.hpp (direction from dims 0-1, origin offsets from dims 2-4 by the exact inverse CDF of
+// the cube-plus-Gaussian distribution).
 RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s);
+
+// The per-voxel state of sampleRay (seeds derived once per voxel); sample(j) == sampleRay(key, j, ...).
+struct VoxelRaySampler {
+  VoxelRaySampler(uint64_t key, const std::array<double, 3>& centre, double r, Sampling s);
+  RaySample sample(uint32_t j) const;
+  uint64_t key;
+  std::array<double, 3> centre;
+  double r;
+  Sampling s;
+  uint32_t scramble[5];  // Sobol: per-dimension Owen scrambling seeds
+};
 
 // Voxel i's centre: origin + (i + 1/2)·r.
 inline std::array<double, 3> voxelCentre(const std::array<int32_t, 3>& c, const std::array<double, 3>& origin,

@@ -57,7 +57,12 @@ static void BM_BakeOakMediumCentroidOnly(benchmark::State& state) {  // baseline
   runBake(state, test::assetPath("oak_medium/oak_medium.obj"), 1);
 }
 static void BM_BakeOakFilm(benchmark::State& state) { runBake(state, "/work/bench_assets/oak_film/oak_film.obj", 256); }
+// The default cap (BakeOptions::maxSamples = 64), side by side with 256 above.
+static void BM_BakeOakFilmDefaultCap(benchmark::State& state) {
+  runBake(state, "/work/bench_assets/oak_film/oak_film.obj", bake::BakeOptions{}.maxSamples);
+}
 
 BENCHMARK(BM_BakeOakMedium)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
 BENCHMARK(BM_BakeOakMediumCentroidOnly)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
 BENCHMARK(BM_BakeOakFilm)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);
+BENCHMARK(BM_BakeOakFilmDefaultCap)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);

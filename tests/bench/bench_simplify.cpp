@@ -16,6 +16,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <ctime>
 
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
@@ -31,6 +32,13 @@ using namespace lodgraph;
 namespace S = lodgraph::simplify;
 
 namespace {
+
+// Thread CPU time in seconds (the machine may be shared: wall time would mostly measure the others).
+double cpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
 
 // Icosphere, 7 midpoint subdivisions (327,680 triangles), radius 1: a closed, fully macro surface.
 std::shared_ptr<Mesh> makeIcosphere(int levels) {
@@ -113,6 +121,11 @@ void BM_Simplify(benchmark::State& state) {
   state.counters["macro_faces"] = double(c->macroFaces);
   state.counters["faces_out"] = double(st.outputFaces);
   state.counters["collapses"] = double(st.collapses);
+  state.counters["pops"] = double(st.heapPops);
+  state.counters["evals"] = double(st.evaluations);
+  state.counters["rej_len"] = double(st.rejectedLength);
+  state.counters["rej_link"] = double(st.rejectedLink);
+  state.counters["rej_flip"] = double(st.rejectedFlip);
   // Seconds per collapse (shown with an SI prefix, e.g. 3.1u = 3.1 us), whole node cost / collapses.
   state.counters["s_per_collapse"] =
       benchmark::Counter(double(st.collapses), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
@@ -135,20 +148,90 @@ void BM_Replay(benchmark::State& state) {
   double full = 1e30;
   std::shared_ptr<CollapseRecord> rec;
   for (int i = 0; i < 3; ++i) {
-    auto t0 = std::chrono::steady_clock::now();
+    const double t0 = cpuSeconds();
     rec = S::simplifyMacroSurfaces(*c->mesh, o, intr);
     auto out = S::replayPrefilter(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
-    full = std::min(full, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    full = std::min(full, cpuSeconds() - t0);
   }
   double best = 1e30;
   for (auto _ : state) {
-    auto t0 = std::chrono::steady_clock::now();
+    const double t0 = cpuSeconds();
     auto out = S::replayPrefilter(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best, cpuSeconds() - t0);
   }
   state.counters["collapses"] = double(rec->ops.size());
+  state.counters["full_ms"] = full * 1e3;
+  state.counters["replay_ms"] = best * 1e3;
+  state.counters["speedup"] = full / best;
+}
+
+// Replay vs full simplification on every level of a LoD chain: level k simplifies the previous
+// level's output at r_k = 0.0025 x 2^k x bbox diagonal (k = 0..4), macro flags from
+// ClassifyMacroSurfaces at r_k (not timed). Args: asset (0 oak_medium, 1 spot, 2 oak_film), level.
+struct Level {
+  std::shared_ptr<Mesh> mesh;  // input of the level, with macro flags
+  double r = 0;
+};
+const std::vector<Level>* getChain(int which, benchmark::State& state) {
+  static std::map<int, std::vector<Level>> cache;
+  auto it = cache.find(which);
+  if (it != cache.end()) return &it->second;
+  const std::string path = assetFile(which);
+  if (!std::filesystem::exists(path)) {
+    state.SkipWithError(("missing asset " + path).c_str());
+    return nullptr;
+  }
+  Interrupter intr;
+  std::vector<Level> chain;
+  auto cur = std::make_shared<Mesh>(readMeshFile(path, io::BuildOptions{}, intr).mesh);
+  auto [lo, hi] = cur->bounds();
+  const double diag = (hi - lo).norm();
+  for (int k = 0; k < 5; ++k) {
+    Level L;
+    L.r = 0.0025 * std::ldexp(1.0, k) * diag;
+    auto macro = classify::classifyMacroSurfaces(*cur, L.r, intr).macro;
+    for (auto f : cur->om.faces()) cur->om.property(cur->macro, f) = macro[f.idx()];
+    L.mesh = cur;
+    chain.push_back(L);
+    S::Options o;
+    o.resolution = L.r;
+    auto rec = S::simplifyMacroSurfaces(*cur, o, intr);
+    cur = S::replayPrefilter(*rec, *cur, intr);
+  }
+  return &(cache[which] = std::move(chain));
+}
+
+void BM_ReplayLevels(benchmark::State& state) {
+  const int which = int(state.range(0)), level = int(state.range(1));
+  const auto* chain = getChain(which, state);
+  if (!chain) return;
+  const Level& L = (*chain)[size_t(level)];
+  state.SetLabel(std::string(assetName(which)) + " level " + std::to_string(level));
+  Interrupter intr;
+  S::Options o;
+  o.resolution = L.r;
+  S::Stats st;
+  double full = 1e30;
+  std::shared_ptr<CollapseRecord> rec;
+  for (int i = 0; i < 3; ++i) {
+    const double t0 = cpuSeconds();
+    rec = S::simplifyMacroSurfaces(*L.mesh, o, intr, &st);
+    auto out = S::replayPrefilter(*rec, *L.mesh, intr);
+    benchmark::DoNotOptimize(out.get());
+    full = std::min(full, cpuSeconds() - t0);
+  }
+  double best = 1e30;
+  for (auto _ : state) {
+    const double t0 = cpuSeconds();
+    auto out = S::replayPrefilter(*rec, *L.mesh, intr);
+    benchmark::DoNotOptimize(out.get());
+    best = std::min(best, cpuSeconds() - t0);
+  }
+  state.counters["faces_in"] = double(st.inputFaces);
+  state.counters["macro_faces"] = double(st.macroFaces);
+  state.counters["collapses"] = double(st.collapses);
   state.counters["full_ms"] = full * 1e3;
   state.counters["replay_ms"] = best * 1e3;
   state.counters["speedup"] = full / best;
@@ -206,6 +289,7 @@ void Args(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5);
 BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5);
+BENCHMARK(BM_ReplayLevels)->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4}})->Unit(benchmark::kMillisecond)->MinTime(0.2);
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
 BENCHMARK(BM_Meshopt)->Apply(Args)->MinTime(0.5);
 #endif

@@ -23,6 +23,8 @@
 
 #include "io/ReadMesh.hpp"
 #include "voxel/Voxelize.hpp"
+#include "voxel/density_fit.hpp"
+#include "lodgraph/data/volume.hpp"
 #include "voxel/voxel_embree.hpp"
 
 using namespace lodgraph;
@@ -32,6 +34,7 @@ namespace {
 
 constexpr size_t kMaxVoxels = 12000;
 constexpr int kRays = 200;
+constexpr int kSobolRays = 128;  // N_strat of tests/unit/test_voxel_sobol.cpp
 
 struct Case {
   TriangleSoup soup;
@@ -50,6 +53,11 @@ std::string scenePath(const std::string& name) {
   return shared + "/assets/oak_medium/oak_medium.obj";
 }
 
+std::map<std::string, std::shared_ptr<Mesh>>& benchMeshes() {
+  static std::map<std::string, std::shared_ptr<Mesh>> meshes;
+  return meshes;
+}
+
 Case* getCase(const std::string& name, int res) {
   static std::map<std::pair<std::string, int>, std::unique_ptr<Case>> cache;
   auto key = std::make_pair(name, res);
@@ -57,7 +65,7 @@ Case* getCase(const std::string& name, int res) {
   if (it != cache.end()) return it->second.get();
   std::string path = scenePath(name);
   if (!std::filesystem::exists(path)) return nullptr;
-  static std::map<std::string, std::shared_ptr<Mesh>> meshes;
+  auto& meshes = benchMeshes();
   if (!meshes.count(name)) {
     Interrupter intr;
     meshes[name] = std::make_shared<Mesh>(readMeshFile(path, io::BuildOptions{}, intr).mesh);
@@ -208,7 +216,8 @@ void BM_VoxelRawEmbree(benchmark::State& state, std::string name, int res, int v
 
 // The Voxelize node's ray-casting path (ray generation + trace + histograms + record assembly) on the
 // same scene and voxels.
-void BM_VoxelizeNodePath(benchmark::State& state, std::string name, int res, TraceMode trace, int attributeHits) {
+void BM_VoxelizeNodePath(benchmark::State& state, std::string name, int res, TraceMode trace, int attributeHits,
+                         Sampling sampling, int nRays) {
   Case* c = getCase(name, res);
   if (!c) {
     state.SkipWithError(("missing asset " + scenePath(name)).c_str());
@@ -224,21 +233,23 @@ void BM_VoxelizeNodePath(benchmark::State& state, std::string name, int res, Tra
     VoxelizeParams p = c->p;
     p.trace = trace;
     p.attributeHits = attributeHits;
+    p.sampling = sampling;
+    p.rays = nRays;
     auto h = castVoxels(*c->scene, c->soup, c->subset, p, intr);
     elapsed += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++iters;
     nonEmpty = h.voxelCount();
     benchmark::DoNotOptimize(h.faces.data());
   }
-  double rays = double(c->subset.size()) * kRays;
+  double rays = double(c->subset.size()) * nRays;
   int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
   state.counters["voxels_level"] = double(c->all.size());
   state.counters["voxels_traced"] = double(c->subset.size());
   state.counters["nonempty_frac"] = double(nonEmpty) / double(c->subset.size());
-  state.counters["rays_level"] = double(c->all.size()) * kRays;
+  state.counters["rays_level"] = double(c->all.size()) * nRays;
   state.counters["setup_s"] = c->setupSeconds;
   state.counters["Mrays_cpu_s"] = rays * iters * 1e-6 / (cpuSeconds() - cpu0);
-  state.counters["s_level_cpu"] = double(c->all.size()) * kRays / (rays * iters / (cpuSeconds() - cpu0));
+  state.counters["s_level_cpu"] = double(c->all.size()) * nRays / (rays * iters / (cpuSeconds() - cpu0));
   state.counters["Mrays_s_core"] = benchmark::Counter(rays * 1e-6 / threads, benchmark::Counter::kIsIterationInvariantRate);
   // Seconds for the whole level's ray casting at this rate (+ setup_s for candidates and BVH).
   state.counters["s_level_est"] = elapsed / std::max(iters, 1) * double(c->all.size()) / double(c->subset.size());
@@ -246,7 +257,8 @@ void BM_VoxelizeNodePath(benchmark::State& state, std::string name, int res, Tra
   state.SetLabel(std::string(trace == TraceMode::Packet16    ? "intersect16 "
                              : trace == TraceMode::Intersect ? "intersect1 "
                                                              : "occluded1+intersect1 ") +
-                 (attributeHits ? "attr" + std::to_string(attributeHits) + " " : std::string()) + name + "@" +
+                 (attributeHits ? "attr" + std::to_string(attributeHits) + " " : std::string()) +
+                 (sampling == Sampling::Sobol ? "sobol" + std::to_string(nRays) + " " : std::string()) + name + "@" +
                  std::to_string(res));
 }
 
@@ -272,6 +284,53 @@ void BM_VoxelizeFullLevel(benchmark::State& state, std::string name, int res) {
   state.SetLabel(name + "@" + std::to_string(res));
 }
 
+// VoxelAggregate's replay (paper Sec. 5.2, 5.4): from a whole level's Voxelize record (default 200
+// random rays, computed once outside the timing), per-voxel attribute means + SGGX normalisation +
+// density fit (aggregateHits), then the OpenVDB grids (buildVolume) and their .vdb bytes, timed
+// separately in the counters. No ray is cast.
+void BM_VoxelAggregateReplay(benchmark::State& state, std::string name, int res) {
+  Case* c = getCase(name, res);
+  if (!c) {
+    state.SkipWithError(("missing asset " + scenePath(name)).c_str());
+    return;
+  }
+  static std::map<std::pair<std::string, int>, std::unique_ptr<VoxelHits>> records;
+  auto key = std::make_pair(name, res);
+  Interrupter intr;
+  if (!records.count(key)) records[key] = std::make_unique<VoxelHits>(castVoxels(*c->scene, c->soup, c->all, c->p, intr));
+  const VoxelHits& h = *records[key];
+  const Mesh& mesh = *benchMeshes()[name];
+  auto fa = FaceAttributes::fromMesh(mesh);
+  AggregateParams ap;
+  double tAgg = 0, tVol = 0, tBytes = 0;
+  size_t bytes = 0;
+  for (auto _ : state) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto attrs = aggregateHits(h, fa, ap, intr);
+    auto t1 = std::chrono::steady_clock::now();
+    auto vol = buildVolume(h, attrs, ap, mesh.colorSpace, res);
+    auto t2 = std::chrono::steady_clock::now();
+    bytes = volumeToVdbBytes(*vol).size();
+    auto t3 = std::chrono::steady_clock::now();
+    tAgg += std::chrono::duration<double>(t1 - t0).count();
+    tVol += std::chrono::duration<double>(t2 - t1).count();
+    tBytes += std::chrono::duration<double>(t3 - t2).count();
+    benchmark::DoNotOptimize(attrs.data());
+  }
+  const double it = double(state.iterations());
+  const double nv = double(h.voxelCount());
+  int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+  state.counters["voxels"] = nv;
+  state.counters["hist_entries"] = double(h.faces.size());
+  state.counters["us_per_voxel_aggregate"] = tAgg / it / nv * 1e6;
+  state.counters["us_per_voxel_grids"] = tVol / it / nv * 1e6;
+  state.counters["us_per_voxel_vdb_bytes"] = tBytes / it / nv * 1e6;
+  state.counters["Mvoxels_s"] = benchmark::Counter(nv * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["vdb_MB"] = double(bytes) * 1e-6;
+  state.counters["threads"] = threads;
+  state.SetLabel(name + "@" + std::to_string(res));
+}
+
 int registerAll() {
   for (std::string name : {"oak_medium", "oak_film"})
     for (int res : {64, 128, 256}) {
@@ -285,11 +344,16 @@ int registerAll() {
                                        : tm == TraceMode::Intersect ? "intersect1"
                                                                     : "occluded1+intersect1"))
                                          .c_str(),
-                                     BM_VoxelizeNodePath, name, res, tm, 0)
+                                     BM_VoxelizeNodePath, name, res, tm, 0, Sampling::Random, kRays)
             ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
       // Pocc from occlusion of every ray, first-hit attributes from the first 16 hitting rays.
       benchmark::RegisterBenchmark(("BM_VoxelizeNodePath/" + name + "/" + std::to_string(res) + "/occluded1+intersect1_attr16").c_str(),
-                                   BM_VoxelizeNodePath, name, res, TraceMode::OccludedThenIntersect, 16)
+                                   BM_VoxelizeNodePath, name, res, TraceMode::OccludedThenIntersect, 16, Sampling::Random, kRays)
+          ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
+      // Sobol sampling at the ray count that matches 200 random rays' Pocc error (test_voxel_sobol.cpp).
+      benchmark::RegisterBenchmark(("BM_VoxelizeNodePath/" + name + "/" + std::to_string(res) + "/intersect16_sobol" +
+                                    std::to_string(kSobolRays)).c_str(),
+                                   BM_VoxelizeNodePath, name, res, TraceMode::Packet16, 0, Sampling::Sobol, kSobolRays)
           ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
     }
   for (std::string name : {"oak_medium", "oak_film"})
@@ -297,6 +361,11 @@ int registerAll() {
       benchmark::RegisterBenchmark(("BM_VoxelizeFullLevel/" + name + "/" + std::to_string(res)).c_str(), BM_VoxelizeFullLevel,
                                    name, res)
           ->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+  // (oak_film only at 64: its 128 record alone costs ~10^8 rays to build.)
+  for (auto [name, res] : std::vector<std::pair<std::string, int>>{{"oak_medium", 64}, {"oak_medium", 128}, {"oak_film", 64}})
+      benchmark::RegisterBenchmark(("BM_VoxelAggregateReplay/" + name + "/" + std::to_string(res)).c_str(),
+                                   BM_VoxelAggregateReplay, name, res)
+          ->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
   return 0;
 }
 const int kRegisteredBenchmarks = registerAll();

@@ -3,6 +3,7 @@
 // so a test can tell which nodes ran even across processes.
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <mutex>
 #include <thread>
@@ -95,6 +96,36 @@ void registerAll(NodeRegistry& r) {
       std::ifstream in(c.getString("path"), std::ios::binary);
       std::string s((std::istreambuf_iterator<char>(in)), {});
       c.output("out", table(double(s.size())));
+    };
+    r.add(t);
+  }
+  {
+    NodeType t;
+    t.name = "TestItems";
+    t.category = "test";
+    t.doc = "Sums `count` items computed through the per-item cache; item j is 10 j, item 0 also adds `salt`. "
+            "Each computed item appends 'ID#j' to $LODGRAPH_TEST_COUNTS.";
+    t.outputs = {{"out", "Table", "sum of the items"}};
+    t.params = {intParam("count", 4, 1, 1000, "", "items"), intParam("salt", 0, -1000, 1000, "", "changes item 0")};
+    t.compute = [](ComputeContext& c) {
+      count(c.nodeId());
+      double sum = 0;
+      for (int64_t j = 0; j < c.getInt("count"); ++j) {
+        int64_t v = 10 * j + (j == 0 ? c.getInt("salt") : 0);
+        Hasher h;
+        h.add(uint64_t(j)).add(v);
+        std::vector<uint8_t> bytes = c.cachedItem(h.digest(), [&] {
+          count(c.nodeId() + "#" + std::to_string(j));
+          std::vector<uint8_t> b(sizeof v);
+          std::memcpy(b.data(), &v, sizeof v);
+          return b;
+        });
+        if (bytes.size() != sizeof v) throw ComputeError("item of the wrong size");
+        int64_t got;
+        std::memcpy(&got, bytes.data(), sizeof got);
+        sum += double(got);
+      }
+      c.output("out", table(sum));
     };
     r.add(t);
   }

@@ -184,13 +184,53 @@ TEST(Bake, GradientMeanIsCentroidValueAndAdaptiveCountsFollowFootprint) {
     EXPECT_NEAR(exact, centroidU * (ch + 1) / 3.0, 1e-7);  // float UVs
     EXPECT_NEAR(al[ch], (ch == 0 ? 0.5 : 1.0) * exact, 2e-4);
   }
-  // Footprint: UV area · 64² texels ≈ 0.1125·4096 = 461 texels → capped at 256 samples.
+  // Footprint: UV area · 64² texels ≈ 0.1125·4096 = 461 texels → capped at the default 256 samples.
   EXPECT_EQ(r.samples, 256u);
   EXPECT_EQ(bake::samplesForFootprint(0.2, o), 1);
   EXPECT_EQ(bake::samplesForFootprint(10, o), 16);
   EXPECT_EQ(bake::samplesForFootprint(1e6, o), 256);
+  o.maxSamples = 64;
+  EXPECT_EQ(bake::samplesForFootprint(1e6, o), 64);
   o.minSamples = 10;
   EXPECT_EQ(bake::samplesForFootprint(0, o), 16);
+}
+
+// Faces covering at most one texel get one sample by default (samples ∝ footprint), and that sample, a
+// MIP-filtered lookup matching the face's UV extent, equals the dense 256-sample mean (and the exact
+// texel integral) within a small fraction of the texture's contrast, wherever the face lies on the checker.
+TEST(Bake, SubTexelFaceWithOneSampleMatchesDenseBake) {
+  Synthetic s;
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuse = {1, 1, 1};
+  mat.diffuseMap.path = s.checkerPath;
+  Interrupter intr;
+  const float t = 1.f / 64.f;  // one texel
+  double worst = 0, mean = 0;
+  int n = 0;
+  for (float x0 : {0.11f, 0.0625f - 0.3f * t, 0.5f + 0.1f * t, 0.73f})
+    for (float y0 : {0.2f, 0.125f - 0.5f * t, 0.91f}) {
+      const Vec2f a(x0, y0), b(x0 + 1.2f * t, y0 + 0.2f * t), c(x0 + 0.3f * t, y0 + 1.1f * t);  // ≈ 0.63 texel
+      Mesh m = triangle(a, b, c, mat);
+      bake::BakeOptions few;  // defaults: adaptive
+      bake::BakeOptions dense;
+      dense.minSamples = dense.maxSamples = 256;
+      auto r1 = bake::bakeAttributes(m, *cfg, few, intr);
+      auto rN = bake::bakeAttributes(m, *cfg, dense, intr);
+      EXPECT_EQ(r1.samples, 1u);
+      const double a1 = r1.mesh.om.property(r1.mesh.albedo, TriMesh::FaceHandle(0))[0];
+      const double aN = rN.mesh.om.property(rN.mesh.albedo, TriMesh::FaceHandle(0))[0];
+      const double exact = exactMean(s.checker, s.W, s.H, 3, 0, a, b, c);
+      EXPECT_NEAR(aN, exact, 0.01 * 0.8);
+      // Worst case: a face straddling a 0.1 -> 0.9 checker edge, where the value swings across the texel.
+      EXPECT_NEAR(a1, aN, 0.1 * 0.8) << "face at " << a;  // 10% of the checker's contrast (0.9 - 0.1)
+      worst = std::max(worst, std::abs(a1 - aN));
+      mean += std::abs(a1 - aN);
+      ++n;
+    }
+  mean /= n;
+  EXPECT_LT(mean, 0.03 * 0.8);
+  std::cout << "sub-texel faces: |1 sample - 256 samples| worst " << worst << ", mean " << mean << " over " << n << " faces\n";
 }
 
 TEST(Bake, UntexturedRoughnessGivesClosedFormSggx) {
@@ -245,13 +285,13 @@ TEST(Bake, NormalMapTiltsAndRoughensSggx) {
   writeImage(d / "flat.exr", W, W, 3, flat);
   Interrupter intr;
   const double alpha = 0.2;
-  auto bakeWith = [&](const std::string& nm) {
+  auto bakeWith = [&](const std::string& nm, int samples = 256) {
     Material mat;
     mat.roughness = float(alpha);
     if (!nm.empty()) mat.normalMap.path = d / nm;
     Mesh m = triangle(Vec2f(0.1f, 0.1f), Vec2f(0.9f, 0.1f), Vec2f(0.1f, 0.9f), mat);
     bake::BakeOptions o;
-    o.minSamples = o.maxSamples = 256;
+    o.minSamples = o.maxSamples = samples;
     auto r = bake::bakeAttributes(m, *cfg, o, intr);
     return r.mesh.om.property(r.mesh.sggx, TriMesh::FaceHandle(0));
   };
@@ -269,6 +309,15 @@ TEST(Bake, NormalMapTiltsAndRoughensSggx) {
   // with somewhat unequal areas), unlike the one-sided tilt.
   EXPECT_LT(std::abs(bump[kSxz]), 0.25 * std::abs(tiltS[kSxz]));
   EXPECT_NEAR(bump[kSyy], none[kSyy], 1e-3);
+  // The normal spread survives few samples: one or four lookups, each MIP-filtering many stripes, give the
+  // same closed form (the prepared map holds normal moments, which filter linearly; averaging the encoded
+  // normals instead would give the flat S_xx = α² + ε).
+  for (int n : {1, 4}) {
+    const Sggx few = bakeWith("bumpy.exr", n);
+    EXPECT_NEAR(few[kSxx], 0.36 * (1 - alpha * alpha) + alpha * alpha + 1e-4, 0.03) << n << " samples";
+    EXPECT_NEAR(few[kSzz], 0.64 * (1 - alpha * alpha) + alpha * alpha + 1e-4, 0.03) << n << " samples";
+    EXPECT_NEAR(few[kSyy], none[kSyy], 1e-3) << n << " samples";
+  }
   // Trace is preserved up to the roughness mix: tr S = 1 + 2α² + 3ε for any unit normal.
   for (const Sggx& S : {none, tiltS, bump})
     EXPECT_NEAR(S[0] + S[1] + S[2], 1 + 2 * alpha * alpha + 3e-4, 2e-3);

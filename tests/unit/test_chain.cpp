@@ -220,6 +220,10 @@ TEST(Chain, TextureEditReplaysAttributesOnlyAndMatchesColdRun) {
   EXPECT_EQ(ids, mustRecompute(*edit.graph, h0, outputHashes(edit), {"bake", "manifest_json"})) << join(ids);
   for (const char* n : {"bake", "lod0/replay", "lod0/macro_attr", "lod0/leave_attr", "lod0/aggregate", "lod0/ply", "lod0/vdb"})
     EXPECT_TRUE(ids.count(n)) << n;
+  // Inside the bake, only the items (face blocks) of materials that read the edited bark texture are re-baked.
+  EXPECT_GE(edit.report.find("bake")->itemsComputed, 1);
+  EXPECT_GE(edit.report.find("bake")->itemsCached, 1);
+  EXPECT_EQ(base.report.find("bake")->itemsCached, 0);
   auto edited = snapshot(c.out);
   EXPECT_NE(edited.at("lod0.ply"), before.at("lod0.ply"));  // the bark albedo did change
   EXPECT_NE(edited.at("lod0.vdb"), before.at("lod0.vdb"));

@@ -1,5 +1,6 @@
 // Macro-surface analysis (Loubet & Neyret 2017, Sec. 3.1 + Appendix A) on analytic meshes with
 // known answers: closed-form component counts of I, step-2 removals, invariance properties.
+#include <cstdio>
 #include <cmath>
 #include <map>
 #include <set>
@@ -489,15 +490,19 @@ double disagreement(const Tris& a, const ClassifyResult& ra, const Tris& b, cons
 TEST(ClassifyMacro, StableAcrossTessellations) {
   const double r = 1.0, sigma = 0.12, H = 4.0;
   auto h = [&](double rho) { return H * std::exp(-rho * rho / (2 * sigma * sigma)); };
-  auto spike = [&](double grow, int seg) {
+  // Two independent polar tessellations (ring spacing grows geometrically near the tip, then more
+  // slowly on the plate); the second has ~1.3x finer rings and more segments.
+  auto spike = [&](double innerGrow, double outerGrow, int seg) {
     std::vector<double> radii;
-    for (double q = 0.02; q < 8.0; q *= (q < 0.6 ? grow : grow - 0.04)) radii.push_back(q);
+    for (double q = 0.02; q < 8.0; q *= (q < 0.6 ? innerGrow : outerGrow)) radii.push_back(q);
     return polarSurface(radii, seg, h);
   };
-  Tris a = spike(1.12, 24), b = spike(1.09, 32);
+  Tris a = spike(1.08, 1.04, 32), b = spike(1.06, 1.03, 40);
   auto ra = run(a, r), rb = run(b, r);
   std::vector<int> diff;
-  EXPECT_LT(disagreement(a, ra, b, rb, &diff), 0.015);
+  double frac = disagreement(a, ra, b, rb, &diff);
+  std::printf("spike: %zu vs %zu faces, %zu disagree (%.3f%%)\n", a.t.size(), b.t.size(), diff.size(), 100 * frac);
+  EXPECT_LT(frac, 0.01);  // the bound: within 1% of the faces
   // Every disagreement is near a threshold: on the plane, where B starts to contain a whole
   // horizontal ring of the spike (its far side at distance ≈ r: min_q |(ρ + q, h(q))| = r), which is
   // where S starts to cut the spike in a second, separate circle.
@@ -516,7 +521,19 @@ TEST(ClassifyMacro, StableAcrossTessellations) {
     return true;
   };
   Tris pa = gridSurface(0, 11, 0, 11, 44, 44, nullptr, keep), pb = gridSurface(0, 11, 0, 11, 60, 60, nullptr, keep);
-  EXPECT_LT(disagreement(pa, run(pa, r), pb, run(pb, r)), 0.01);
+  std::vector<int> pdiff;
+  double pfrac = disagreement(pa, run(pa, r), pb, run(pb, r), &pdiff);
+  std::printf("plane with holes: %zu vs %zu faces, %.3f%% disagree\n", pa.t.size(), pb.t.size(), 100 * pfrac);
+  EXPECT_LT(pfrac, 0.01);
+  // Each disagreement is near a threshold: where S (radius r) starts to reach a hole's rim or the
+  // plate's border (distance ≈ r, within the grid's jagged rim of one cell ≈ 0.25).
+  for (int f : pdiff) {
+    V3 g = centroid(pb, f);
+    double best = 1e300;
+    for (double d : {g[0], 11 - g[0], g[1], 11 - g[1]}) best = std::min(best, std::abs(d - r));
+    for (auto& c : holes) best = std::min(best, std::abs(std::hypot(g[0] - c[0], g[1] - c[1]) - 0.3 - r));
+    EXPECT_LT(best, 0.2 * r) << "disagreement away from a threshold at " << g;
+  }
   // Spheres at two tessellations.
   auto s3 = run(icosphere(5.0, 3), r), s4 = run(icosphere(5.0, 4), r);
   EXPECT_EQ(s3.macroFaces, s3.macro.size());

@@ -89,6 +89,89 @@ TEST(Data, MeshRoundTripKeepsCornersAndAttributes) {
   }
 }
 
+// The Mesh value's bytes follow the documented layout exactly (cache entries written by older builds
+// stay readable, and cache keys stay stable): an independent field-by-field writer of the format is the
+// oracle. Every field gets a distinct value, so a field written out of place or twice changes the bytes.
+TEST(Data, MeshBytesFollowTheFieldByFieldLayout) {
+  Mesh m;
+  std::vector<TriMesh::VertexHandle> v;
+  for (int i = 0; i < 6; ++i) v.push_back(m.om.add_vertex({0.5 * i, double(i % 2) - 0.25 * i, 1.0 / (i + 1)}));
+  m.addTriangle(v[0], v[1], v[2]);
+  m.addTriangle(v[2], v[1], v[3]);
+  m.addTriangle(v[3], v[4], v[5]);
+  int k = 0;
+  for (auto f : m.om.faces()) {
+    const int i = f.idx();
+    for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, {0.125f * float(k), -0.5f * float(k++)});
+    m.om.property(m.albedo, f) = {0.1f + i, 0.2f + i, 0.3f + i};
+    m.om.property(m.specular, f) = {0.01f * i, 0.02f, 0.03f};
+    m.om.property(m.sggx, f) = {1.f + i, 2.f, 3.f, 0.4f, -0.5f, 0.6f * i};
+    m.om.property(m.coverage, f) = 0.25f * float(i + 1);
+    m.om.property(m.material, f) = i - 1;
+    m.om.property(m.macro, f) = uint8_t(i % 2);
+    m.om.property(m.source, f) = 1000 + 7 * i;
+  }
+  m.materials.resize(2);
+  m.materials[0].name = "bark";
+  m.materials[0].diffuseMap = {"/a/bark.png", "srgb_tx"};
+  m.materials[1].name = "leaf";
+  m.materials[1].alphaCutoff = 0.5f;
+  m.materials[1].location = "x.mtl:3";
+  m.colorSpace = "lin_rec709";
+  m.sourceName = "test";
+
+  ByteWriter e;  // the oracle: the format, one field at a time
+  e.u32(1);
+  e.str(m.colorSpace);
+  e.str(m.sourceName);
+  e.u64(m.materials.size());
+  for (auto& mt : m.materials) {
+    e.str(mt.name);
+    e.pod(mt.diffuse);
+    e.pod(mt.specular);
+    e.f32(mt.roughness);
+    e.f32(mt.opacity);
+    e.f32(mt.alphaCutoff);
+    e.u8(mt.doubleSided);
+    for (auto* t : {&mt.diffuseMap, &mt.specularMap, &mt.roughnessMap, &mt.alphaMap, &mt.normalMap}) {
+      e.str(t->path);
+      e.str(t->colorSpace);
+    }
+    e.str(mt.location);
+  }
+  e.u64(m.om.n_vertices());
+  for (auto vh : m.om.vertices())
+    for (int c = 0; c < 3; ++c) e.f64(m.om.point(vh)[c]);
+  e.u64(m.om.n_faces());
+  for (auto f : m.om.faces()) {
+    auto h = m.om.halfedge_handle(f);
+    for (int c = 0; c < 3; ++c) {
+      e.u32(uint32_t(m.om.to_vertex_handle(h).idx()));
+      e.f32(m.om.texcoord2D(h)[0]);
+      e.f32(m.om.texcoord2D(h)[1]);
+      h = m.om.next_halfedge_handle(h);
+    }
+    for (float x : m.om.property(m.albedo, f)) e.f32(x);
+    for (float x : m.om.property(m.specular, f)) e.f32(x);
+    for (float x : m.om.property(m.sggx, f)) e.f32(x);
+    e.f32(m.om.property(m.coverage, f));
+    e.pod(int32_t(m.om.property(m.material, f)));
+    e.u8(m.om.property(m.macro, f));
+    e.pod(int32_t(m.om.property(m.source, f)));
+  }
+  ByteWriter w;
+  serializeMesh(m, w);
+  EXPECT_EQ(w.bytes().size(), e.bytes().size());
+  EXPECT_TRUE(w.bytes() == e.bytes());
+  // Reading and writing again reproduces the bytes (corners, attributes, order).
+  ByteReader r(w.bytes());
+  auto back = deserializeMesh(r);
+  EXPECT_EQ(r.remaining(), 0u);
+  ByteWriter w2;
+  serializeMesh(*back, w2);
+  EXPECT_TRUE(w2.bytes() == w.bytes());
+}
+
 TEST(Data, HasherSeparatesFieldsAndMatchesOneShot) {
   Hasher a, b;
   a.add(std::string_view("ab")).add(std::string_view("c"));

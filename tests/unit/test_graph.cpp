@@ -448,3 +448,51 @@ TEST(Engine, WideGraphsScheduleEveryNodeExactlyOnce) {
     EXPECT_DOUBLE_EQ(e.output("b" + std::to_string(n - 1), "out").as<Table>()->data["value"].get<double>(), n - 1.0);
   }
 }
+
+// Per-item cache (ComputeContext::cachedItem): when a node recomputes, only the items whose keys
+// changed are computed again; the result equals a cold run; a corrupt item is a warning and is
+// recomputed; a memory-only run computes every item.
+TEST(Cache, PerItemCacheRecomputesOnlyChangedItems) {
+  TempDir t;
+  const char* text = R"({"version": 1, "vars": {"salt": 0}, "nodes": {
+    "items": {"type": "TestItems", "params": {"count": 5, "salt": "${salt}"}}}})";
+  GraphRun r1 = runText(text, t / "cache", {{"salt", "0"}});
+  EXPECT_EQ(r1.rep.find("items")->itemsComputed, 5);
+  EXPECT_EQ(r1.rep.find("items")->itemsCached, 0);
+  GraphRun r2 = runText(text, t / "cache", {{"salt", "3"}});
+  const NodeRunRecord* n = r2.rep.find("items");
+  EXPECT_EQ(n->status, "computed");
+  EXPECT_EQ(n->itemsComputed, 1);  // only item 0 depends on salt
+  EXPECT_EQ(n->itemsCached, 4);
+  EXPECT_EQ(r2.rep.toJson()["nodes"][0]["items"]["cached"], 4);
+
+  // The same value as a cold run with salt 3 (memory-only: computes all 5 items).
+  Graph g = parseGraph(text, "", {{"salt", "3"}});
+  RunOptions o;
+  Engine cold(g, o);
+  RunReport rc = cold.run();
+  EXPECT_EQ(rc.find("items")->itemsComputed, 5);
+  Graph g2 = parseGraph(text, "", {{"salt", "3"}});
+  RunOptions o2;
+  o2.cacheDir = t / "cache";
+  Engine warm(g2, o2);
+  warm.run();
+  EXPECT_EQ(cold.output("items", "out").as<Table>()->data, warm.output("items", "out").as<Table>()->data);
+  EXPECT_EQ(cold.output("items", "out").as<Table>()->data["value"].get<double>(), 3.0 + 10 + 20 + 30 + 40);
+
+  // Corrupt every item entry: a warning per corrupt item, all recomputed, same value.
+  int corrupted = 0;
+  for (auto& e : fs::recursive_directory_iterator(t / "cache/items")) {
+    if (!e.is_regular_file()) continue;
+    std::string b = slurp(e.path().string());
+    b[b.size() - 1] ^= 0x21;
+    spit(e.path().string(), b);
+    ++corrupted;
+  }
+  EXPECT_EQ(corrupted, 6);  // 5 items with salt 0 + the new item 0
+  GraphRun r3 = runText(text, t / "cache", {{"salt", "-1"}});  // node recomputes; items 1..4 corrupt
+  EXPECT_EQ(r3.rep.find("items")->itemsComputed, 5);
+  int warned = 0;
+  for (auto& w : r3.rep.warnings) warned += w.find("corrupt cache item") != std::string::npos;
+  EXPECT_EQ(warned, 4);
+}

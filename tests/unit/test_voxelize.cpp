@@ -424,3 +424,67 @@ TEST(Voxelize, BadInputThrows) {
   EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::SubResolution, nullptr, nullptr).triangles.size(), 0u);
   EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr).triangles.size(), 1u);
 }
+
+// VoxelAggregate's per-block density-fit cache: the same bytes with or without it; an albedo-only
+// edit re-uses every block; an SGGX change of one face re-fits exactly the blocks whose voxels saw it.
+TEST(Voxelize, DensityFitCacheReusesExactlyTheUnchangedBlocks) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  Interrupter intr;
+  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
+  Mesh& mesh = rm.mesh;
+  auto [lo, hi] = mesh.bounds();
+  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  for (auto f : mesh.om.faces()) {
+    mesh.om.property(mesh.albedo, f) = {0.2f, 0.5f, 0.1f};
+    mesh.om.property(mesh.sggx, f) = surfaceSggx(mesh.om.calc_face_normal(f), 0.3);
+  }
+  VoxelizeParams p;
+  p.voxelSize = ext / 20;
+  p.rays = 64;
+  auto hits = voxelize(buildVoxelSoup(mesh, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  AggregateParams ap;
+  ap.fitBlock = 128;
+  const size_t n = hits.voxelCount(), blocks = (n + ap.fitBlock - 1) / ap.fitBlock;
+  ASSERT_GT(blocks, 4u);
+  std::map<std::string, std::vector<uint8_t>> store;
+  int made = 0;
+  ItemCache cache = [&](const Hash128& k, const std::function<std::vector<uint8_t>()>& make) {
+    auto it = store.find(k.hex());
+    if (it != store.end()) return it->second;
+    ++made;
+    return store[k.hex()] = make();
+  };
+  auto same = [](const std::vector<VoxelAttributes>& a, const std::vector<VoxelAttributes>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t v = 0; v < a.size(); ++v)
+      if (a[v].fit.density != b[v].fit.density || a[v].fit.iterations != b[v].fit.iterations || a[v].fit.S != b[v].fit.S ||
+          a[v].albedo != b[v].albedo || a[v].pocc != b[v].pocc)
+        return false;
+    return true;
+  };
+  auto plain = aggregateHits(hits, FaceAttributes::fromMesh(mesh), ap, intr);
+  auto cold = aggregateHits(hits, FaceAttributes::fromMesh(mesh), ap, intr, &cache);
+  EXPECT_EQ(size_t(made), blocks);
+  EXPECT_TRUE(same(plain, cold));
+  // Albedo-only edit: every block loaded, result equal to an uncached aggregation of the edit.
+  Mesh edited = mesh;
+  for (auto f : edited.om.faces())
+    if (f.idx() % 2) edited.om.property(edited.albedo, f) = {0.9f, 0.1f, 0.3f};
+  made = 0;
+  auto warm = aggregateHits(hits, FaceAttributes::fromMesh(edited), ap, intr, &cache);
+  EXPECT_EQ(made, 0);
+  EXPECT_TRUE(same(warm, aggregateHits(hits, FaceAttributes::fromMesh(edited), ap, intr)));
+  EXPECT_FALSE(same(warm, plain));  // the albedos did change
+  // SGGX change on one face: exactly the blocks holding a voxel whose histogram has that face.
+  const uint32_t face = hits.faces[hits.begin[n / 2]];
+  std::set<size_t> touched;
+  for (size_t v = 0; v < n; ++v)
+    for (uint32_t k = hits.begin[v]; k < hits.begin[v + 1]; ++k)
+      if (hits.faces[k] == face) touched.insert(v / ap.fitBlock);
+  Mesh rough = edited;
+  rough.om.property(rough.sggx, OpenMesh::FaceHandle(int(face))) = surfaceSggx(OpenMesh::Vec3d(0, 0, 1), 0.9);
+  made = 0;
+  auto r = aggregateHits(hits, FaceAttributes::fromMesh(rough), ap, intr, &cache);
+  EXPECT_EQ(size_t(made), touched.size());
+  EXPECT_TRUE(same(r, aggregateHits(hits, FaceAttributes::fromMesh(rough), ap, intr)));
+}

@@ -35,6 +35,13 @@ class Cache {
   // Same, with the value's serialized payload already at hand (avoids serializing twice).
   void putSerialized(const Hash128& key, const Value& v, std::string_view payload);
 
+  // Per-item entries (ComputeContext::cachedItem): raw bytes under DIR/items/ab/<key>.lgi, same
+  // checksummed format. getItem returns nullopt when absent (always, for a memory-only cache:
+  // items only pay off across runs); a corrupt entry is removed and *warning set.
+  std::optional<std::string> getItem(const Hash128& key, std::string* warning = nullptr);
+  void putItem(const Hash128& key, std::string_view bytes);  // throws OutputError on a write failure
+  std::string itemPath(const Hash128& key) const;
+
   std::optional<Json> getRecord(const std::string& ident) const;
   void putRecord(const std::string& ident, const Json& rec);
 
@@ -47,6 +54,8 @@ class Cache {
   static std::string encodeEntry(const Value& v);
   static std::string encodeEntry(const std::string& typeName, std::string_view payload);
   static Value decodeEntry(std::string_view bytes);
+  // Validates an entry's header and checksum; returns its payload and sets *typeName. Throws.
+  static std::string_view decodePayload(std::string_view bytes, std::string* typeName);
 
  private:
   void remember(const Hash128& key, const Value& v);

@@ -21,6 +21,8 @@ struct NodeRunRecord {
   std::string reason;  // why it recomputed: "param resolution changed", "input mesh changed", ...
   std::string key;     // hex cache key of the node
   std::vector<std::string> warnings;
+  int itemsCached = 0;    // per-item cache (ComputeContext::cachedItem): items loaded
+  int itemsComputed = 0;  // ... and items computed
 };
 
 struct RunEvent {

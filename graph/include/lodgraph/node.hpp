@@ -113,6 +113,16 @@ class ComputeContext {
   virtual Interrupter& interrupter() = 0;
   virtual NodeLog& log() = 0;
   virtual int threads() const = 0;  // the run's thread budget (for information; TBB enforces it)
+  // Per-item cache inside one node (Gaffer's per-tile / per-location caching): returns the bytes
+  // stored under `key` in the run's cache, or runs make(), stores its result and returns it. `key`
+  // must hash everything the item's bytes depend on (params, input data, file contents); the engine
+  // mixes in the node type and version. make() must be deterministic, so a cached and a computed
+  // item are the same bytes. Thread-safe (may be called from TBB tasks inside compute). Without a
+  // cache (or in tests through a bare ComputeContext) it just calls make().
+  virtual std::vector<uint8_t> cachedItem(const Hash128& key, const std::function<std::vector<uint8_t>()>& make) {
+    (void)key;
+    return make();
+  }
 
   double getFloat(const std::string& p) const { return params().at(p).get<double>(); }
   int64_t getInt(const std::string& p) const { return params().at(p).get<int64_t>(); }
