@@ -55,25 +55,12 @@ void printSummary(const fs::path& out) {
 int runEvalCommand(const EvalCommand& c, const std::function<int(const Graph&)>& run) {
   if (c.graphFile.empty() && std::string(kDefaultEvalGraph).empty())
     throw Error(kExitUsage, "eval", "this lodgraph was built without examples/eval/eval.graph.json: pass --graph");
-  std::string input = c.input;
-  fs::path out = fs::absolute(c.outDir).lexically_normal();
-  if (input.empty()) {
-    Graph gen = parseGraph(kGenerateTreeGraph, "builtin:generate.graph.json", {{"out", (out / "asset").string()}});
-    if (int rc = run(gen)) return rc;
-    input = (out / "asset" / "tree.obj").string();
-  }
-  auto sets = cli::setsToMap(c.sets);
-  sets["input"] = input;
-  sets["out"] = out.string();
-  sets["levels"] = std::to_string(c.levels);
-  double r0 = c.resolution;
-  if (r0 <= 0) r0 = cli::assetLongestSide(input, c.cacheDir) / c.voxels;
-  std::ostringstream rs;
-  rs.precision(17);
-  rs << r0;
-  sets["r0"] = rs.str();
-  std::fprintf(stderr, "eval: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", input.c_str(), out.c_str(), c.levels,
-               rs.str().c_str());
+  cli::ChainSetup cs;
+  if (int rc = cli::setUpChain({c.input, c.outDir, c.cacheDir, c.levels, c.resolution, c.voxels, c.sets}, run, cs)) return rc;
+  const fs::path& out = cs.out;
+  auto& sets = cs.sets;
+  std::fprintf(stderr, "eval: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", cs.input.c_str(), out.c_str(), c.levels,
+               sets["r0"].c_str());
   Graph g = c.graphFile.empty() ? parseGraph(kDefaultEvalGraph, "builtin:eval.graph.json", sets) : loadGraph(c.graphFile, sets);
   int rc = run(g);
   if (rc == 0 && !c.quiet) {

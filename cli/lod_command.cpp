@@ -75,34 +75,13 @@ void addTimingSummary(const std::string& logPath, double wall, const std::string
 }  // namespace
 
 int runLodCommand(const LodCommand& c, const std::function<int(const Graph&)>& run) {
-  std::string input = c.input;
-  fs::path out = fs::absolute(c.outDir).lexically_normal();
-  if (input.empty()) {
-    // The embedded default asset: write lodgraph's procedural tree next to the LoDs, then use it.
-    Graph gen = parseGraph(kGenerateTreeGraph, "builtin:generate.graph.json", {{"out", (out / "asset").string()}});
-    if (int rc = run(gen)) return rc;
-    input = (out / "asset" / "tree.obj").string();
-  }
-  auto sets = cli::setsToMap(c.sets);
-  sets["input"] = input;
-  sets["out"] = out.string();
-  sets["levels"] = std::to_string(c.levels);
-  double r0 = c.resolution;
-  if (r0 <= 0) r0 = cli::assetLongestSide(input, c.cacheDir) / c.voxels;
-  else if (const double side = cli::assetLongestSide(input, c.cacheDir); side / r0 > 65536.0) {
-    // The same bound as --voxels (at most 65536 voxels along the longest side at level 0): refused
-    // before anything runs instead of building ~(side/r0)^2 voxels per level.
-    std::ostringstream m;
-    m.precision(6);
-    m << c.resolution << " gives " << side / r0 << " voxels along the input's longest side (" << side
-      << " world units) at level 0, more than 65536 (the --voxels limit): use a coarser --resolution";
-    throw Error(kExitUsage, "--resolution", m.str());
-  }
-  std::ostringstream rs;
-  rs.precision(17);
-  rs << r0;
-  sets["r0"] = rs.str();
-  std::fprintf(stderr, "lod: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", input.c_str(), out.c_str(), c.levels, rs.str().c_str());
+  cli::ChainSetup cs;
+  if (int rc = cli::setUpChain({c.input, c.outDir, c.cacheDir, c.levels, c.resolution, c.voxels, c.sets}, run, cs)) return rc;
+  const std::string& input = cs.input;
+  const double r0 = cs.r0;
+  auto& sets = cs.sets;
+  std::fprintf(stderr, "lod: %s -> %s, %d levels, r0 = %s (r_k = r0 * 2^k)\n", input.c_str(), cs.out.c_str(), c.levels,
+               sets["r0"].c_str());
   Graph g = c.graphFile.empty() ? parseGraph(kDefaultLodGraph, "builtin:lod.graph.json", sets) : loadGraph(c.graphFile, sets);
   auto t0 = std::chrono::steady_clock::now();
   int rc = run(g);

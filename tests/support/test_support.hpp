@@ -2,6 +2,8 @@
 #pragma once
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -33,6 +35,21 @@ struct TempDir {
   std::string str() const { return path.string(); }
   std::string operator/(const std::string& n) const { return (path / n).string(); }
 };
+
+// A whole file's bytes ("" if unreadable).
+inline std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+// Writes bytes to a file, creating its parent directories.
+inline void spit(const std::string& p, const std::string& s) {
+  std::error_code ec;
+  std::filesystem::create_directories(std::filesystem::path(p).parent_path(), ec);
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out << s;
+}
 
 }  // namespace lodgraph::test
 

@@ -32,17 +32,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-void spit(const std::string& p, const std::string& s) {
-  fs::create_directories(fs::path(p).parent_path());
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << s;
-}
+using lodgraph::test::slurp;
+using lodgraph::test::spit;
 
 struct Result {
   int code;

@@ -18,16 +18,8 @@ struct PluginEnv : ::testing::Environment {
 };
 const auto* kEnv = ::testing::AddGlobalTestEnvironment(new PluginEnv);
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-void spit(const std::string& p, const std::string& s) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out << s;
-}
+using lodgraph::test::slurp;
+using lodgraph::test::spit;
 
 // Parses `text` and returns the diagnostics (empty if valid).
 std::vector<Diagnostic> diagnose(const std::string& text, const std::map<std::string, std::string>& sets = {}) {

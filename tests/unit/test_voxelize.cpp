@@ -305,21 +305,37 @@ TEST(Voxelize, DeterministicForThreadCountsAndReruns) {
   EXPECT_THROW(deserializeVoxelHits(rb), std::runtime_error);
 }
 
-TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
-  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
-  Interrupter intr;
-  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
-  Mesh& mesh = rm.mesh;
+namespace {
+// oak_medium with uniform albedo and per-face SGGX, voxelized at 1/20 of its extent with 64 rays.
+struct OakHits {
+  Mesh mesh;
+  VoxelizeParams params;
+  VoxelHits hits;
+};
+OakHits voxelizedOak(Interrupter& intr) {
+  OakHits o;
+  o.mesh = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr).mesh;
+  Mesh& mesh = o.mesh;
   auto [lo, hi] = mesh.bounds();
   double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
   for (auto f : mesh.om.faces()) {
     mesh.om.property(mesh.albedo, f) = {0.2f, 0.5f, 0.1f};
     mesh.om.property(mesh.sggx, f) = surfaceSggx(mesh.om.calc_face_normal(f), 0.3);
   }
-  VoxelizeParams p;
-  p.voxelSize = ext / 20;
-  p.rays = 64;
-  auto hits = voxelize(buildVoxelSoup(mesh, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  o.params.voxelSize = ext / 20;
+  o.params.rays = 64;
+  o.hits = voxelize(buildVoxelSoup(mesh, VoxelFaceSelection::All, nullptr, nullptr), o.params, intr);
+  return o;
+}
+}  // namespace
+
+TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
+  LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
+  Interrupter intr;
+  OakHits oak = voxelizedOak(intr);
+  Mesh& mesh = oak.mesh;
+  VoxelizeParams& p = oak.params;
+  VoxelHits& hits = oak.hits;
   // Texture edit: new albedo on every other face.
   Mesh edited = mesh;
   for (auto f : edited.om.faces())
@@ -430,18 +446,10 @@ TEST(Voxelize, BadInputThrows) {
 TEST(Voxelize, DensityFitCacheReusesExactlyTheUnchangedBlocks) {
   LODGRAPH_REQUIRE_SHARED("assets/oak_medium");
   Interrupter intr;
-  auto rm = readMeshFile(test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
-  Mesh& mesh = rm.mesh;
-  auto [lo, hi] = mesh.bounds();
-  double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
-  for (auto f : mesh.om.faces()) {
-    mesh.om.property(mesh.albedo, f) = {0.2f, 0.5f, 0.1f};
-    mesh.om.property(mesh.sggx, f) = surfaceSggx(mesh.om.calc_face_normal(f), 0.3);
-  }
-  VoxelizeParams p;
-  p.voxelSize = ext / 20;
-  p.rays = 64;
-  auto hits = voxelize(buildVoxelSoup(mesh, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  OakHits oak = voxelizedOak(intr);
+  Mesh& mesh = oak.mesh;
+  VoxelizeParams& p = oak.params;
+  VoxelHits& hits = oak.hits;
   AggregateParams ap;
   ap.fitBlock = 128;
   const size_t n = hits.voxelCount(), blocks = (n + ap.fitBlock - 1) / ap.fitBlock;
