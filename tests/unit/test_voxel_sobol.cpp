@@ -11,6 +11,7 @@
 
 #include "io/ReadMesh.hpp"
 #include "test_support.hpp"
+#include "voxel_scenes.hpp"
 #include "voxel/Voxelize.hpp"
 #include "voxel/qmc.hpp"
 #include "voxel/ray_voxelizer.hpp"
@@ -19,42 +20,17 @@
 using namespace lodgraph;
 using namespace lodgraph::voxel;
 
+using lodgraph::test::expectedPoccPlane;
+using lodgraph::test::totalMass;
+
 namespace {
 
-TriangleSoup plane(double x0, double x1, double y0, double y1, double z) {
-  TriangleSoup s;
-  s.positions = {{float(x0), float(y0), float(z)}, {float(x1), float(y0), float(z)}, {float(x1), float(y1), float(z)},
-                 {float(x0), float(y1), float(z)}};
-  s.triangles = {{0, 1, 2}, {0, 2, 3}};
-  s.faceIds = {0, 1};
-  s.coverage = {1.f, 1.f};
-  s.faceCount = 2;
-  return s;
+voxel::TriangleSoup plane(double x0, double x1, double y0, double y1, double z, float coverage = 1.f) {
+  return lodgraph::test::planeSoup(x0, x1, y0, y1, z, coverage);
 }
 
-double totalMass(const VoxelHits& h) {
-  double m = 0;
-  for (size_t v = 0; v < h.voxelCount(); ++v) m += double(h.hits[v]) / h.rays[v];
-  return m;
-}
 
-// Independent numerical integral of Algorithm 1 for an infinite plane at signed distance d (r = 1)
-// from the voxel centre, with the *true* truncated Gaussian (not the sampler's table): origin offset
-// along the normal U(-1/2, 1/2) + 0.6 g; a unit-length uniform direction crosses the plane at
-// distance h with probability max(0, 1 - |h|) / 2.
-double expectedPoccPlane(double d) {
-  const int nu = 400, ng = 1200;
-  double sum = 0, wsum = 0;
-  for (int i = 0; i < ng; ++i) {
-    double g = -3 + (i + 0.5) * 6.0 / ng, wg = std::exp(-0.5 * g * g);
-    for (int j = 0; j < nu; ++j) {
-      double u = -0.5 + (j + 0.5) / nu;
-      sum += wg * std::max(0.0, 1 - std::abs(d - (u + 0.6 * g))) / 2;
-    }
-    wsum += wg * nu;
-  }
-  return sum / wsum;
-}
+
 
 double relStd(const std::vector<double>& x) {
   double m = 0, v = 0;

@@ -12,6 +12,7 @@
 #include "io/ReadMesh.hpp"
 #include "lodgraph/data/volume.hpp"
 #include "test_support.hpp"
+#include "voxel_scenes.hpp"
 #include "voxel/ExportVdb.hpp"
 #include "voxel/Voxelize.hpp"
 #include "voxel/density_fit.hpp"
@@ -20,7 +21,14 @@
 using namespace lodgraph;
 using namespace lodgraph::voxel;
 
+using lodgraph::test::expectedPoccPlane;
+using lodgraph::test::totalMass;
+
 namespace {
+
+voxel::TriangleSoup plane(double x0, double x1, double y0, double y1, double z, float coverage = 1.f) {
+  return lodgraph::test::planeSoup(x0, x1, y0, y1, z, coverage);
+}
 
 // oak_medium as read by ReadMesh, its voxelizer soup (all faces) and its bounding box's longest side.
 struct OakScene {
@@ -36,41 +44,8 @@ OakScene loadOak(Interrupter& intr) {
   return o;
 }
 
-TriangleSoup plane(double x0, double x1, double y0, double y1, double z, float coverage = 1.f) {
-  TriangleSoup s;
-  s.positions = {{float(x0), float(y0), float(z)}, {float(x1), float(y0), float(z)}, {float(x1), float(y1), float(z)},
-                 {float(x0), float(y1), float(z)}};
-  s.triangles = {{0, 1, 2}, {0, 2, 3}};
-  s.faceIds = {0, 1};
-  s.coverage = {coverage, coverage};
-  s.faceCount = 2;
-  return s;
-}
 
-double totalMass(const VoxelHits& h) {
-  double m = 0;
-  for (size_t v = 0; v < h.voxelCount(); ++v) m += double(h.hits[v]) / h.rays[v];
-  return m;
-}
 
-// Independent numerical integral of Algorithm 1 for an infinite plane at signed distance d (in voxel
-// sizes, r = 1) from the voxel centre: origin offset along the normal o = U(-1/2, 1/2) + 0.6·g with g a
-// standard normal truncated at 3; a uniform direction of length 1 crosses the plane at distance h
-// with probability max(0, 1 - |h|) / 2.
-double expectedPoccPlane(double d) {
-  const int nu = 400, ng = 1200;
-  double sum = 0, wsum = 0;
-  for (int i = 0; i < ng; ++i) {
-    double g = -3 + (i + 0.5) * 6.0 / ng, wg = std::exp(-0.5 * g * g);
-    for (int j = 0; j < nu; ++j) {
-      double u = -0.5 + (j + 0.5) / nu;
-      double h = d - (u + 0.6 * g);
-      sum += wg * std::max(0.0, 1 - std::abs(h)) / 2;
-    }
-    wsum += wg * nu;
-  }
-  return sum / wsum;
-}
 
 struct Stat {
   double mean = 0, relStd = 0, relRange = 0;
