@@ -139,7 +139,11 @@ std::vector<double> gatherAttributes(const Mesh& m) {
   return a;
 }
 
-void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
+namespace {
+// eq. 4.12 for one collapse: e = Σ_L c_k x_k (the c_k renormalised to sum 1), then x_g ← a_g x_g + (1 − a_g) e
+// for g in G. `row(face)` gives the face's attribute row (the face id itself, or a replay slot).
+template <class Row>
+void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, double* attrs, Row row) {
   if (op.nG == 0) return;
   double e[kChannels] = {};
   double csum = 0;
@@ -147,7 +151,7 @@ void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
   const float* wt = rec.entryWeight.data() + op.first;
   for (uint32_t k = 0; k < op.nL; ++k) {
     const double c = wt[k];
-    const double* s = attrs + size_t(face[k]) * kChannels;
+    const double* s = attrs + size_t(row(face[k])) * kChannels;
     csum += c;
     for (int q = 0; q < kChannels; ++q) e[q] += c * s[q];
   }
@@ -155,9 +159,14 @@ void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
   for (int q = 0; q < kChannels; ++q) e[q] *= inv;
   for (uint32_t g = op.nL; g < op.nL + op.nG; ++g) {
     const double a = wt[g], b = 1.0 - a;
-    double* d = attrs + size_t(face[g]) * kChannels;
+    double* d = attrs + size_t(row(face[g])) * kChannels;
     for (int q = 0; q < kChannels; ++q) d[q] = a * d[q] + b * e[q];
   }
+}
+}  // namespace
+
+void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
+  applyOpRows(rec, op, attrs, [](uint32_t f) { return f; });
 }
 
 bool prefilterWeights(const double* A, const double* Ap, size_t n, CompactWeights& out) {
@@ -930,25 +939,7 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
   for (size_t i = 0; i < rec.ops.size(); ++i) {
     if ((i & 16383) == 16383) intr.checkpoint(float(i) / float(rec.ops.size()));
     const CollapseOp& op = rec.ops[i];
-    if (op.nG == 0) continue;
-    // Same operations as applyOp, addressed through the slots.
-    double e[kChannels] = {};
-    double csum = 0;
-    const uint32_t* face = rec.entryFace.data() + op.first;
-    const float* wt = rec.entryWeight.data() + op.first;
-    for (uint32_t k = 0; k < op.nL; ++k) {
-      const double c = wt[k];
-      const double* sr = attrs.data() + size_t(slot[face[k]]) * kChannels;
-      csum += c;
-      for (int q = 0; q < kChannels; ++q) e[q] += c * sr[q];
-    }
-    const double inv = 1.0 / csum;
-    for (int q = 0; q < kChannels; ++q) e[q] *= inv;
-    for (uint32_t g = op.nL; g < op.nL + op.nG; ++g) {
-      const double a = wt[g], b = 1.0 - a;
-      double* d = attrs.data() + size_t(slot[face[g]]) * kChannels;
-      for (int q = 0; q < kChannels; ++q) d[q] = a * d[q] + b * e[q];
-    }
+    applyOpRows(rec, op, attrs.data(), [&](uint32_t f) { return slot[f]; });  // addressed through the slots
   }
   auto out = std::make_shared<Mesh>(*rec.geometry);
   out->materials = attributed.materials;
