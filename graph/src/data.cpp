@@ -330,6 +330,33 @@ std::shared_ptr<const Volume> deserializeVolume(ByteReader& r) {
 
 // ---------------------------------------------------------------------------------------------
 // Table, FileSet, Image
+namespace {
+// Resident size estimate of a JSON value for the cache's memory budget: one json node per value plus its
+// strings and keys (a walk, not a dump: manifests are tens of MB of numbers).
+size_t jsonMemoryBytes(const nlohmann::json& root) {
+  size_t n = 0;
+  std::vector<const nlohmann::json*> stack{&root};
+  while (!stack.empty()) {
+    const nlohmann::json* j = stack.back();
+    stack.pop_back();
+    n += sizeof(nlohmann::json);
+    if (j->is_string()) {
+      n += j->get_ref<const std::string&>().size();
+    } else if (j->is_object()) {
+      for (auto it = j->begin(); it != j->end(); ++it) {
+        n += it.key().size() + 64;  // map node
+        stack.push_back(&it.value());
+      }
+    } else if (j->is_array()) {
+      for (const auto& e : *j) stack.push_back(&e);
+    } else if (j->is_binary()) {
+      n += j->get_binary().size();
+    }
+  }
+  return n;
+}
+}  // namespace
+
 void serializeTable(const Table& t, ByteWriter& w) {
   auto cbor = nlohmann::json::to_cbor(t.data);
   w.vec(cbor);
@@ -513,7 +540,7 @@ void registerCoreValueTypes() {
                               "sharing one transform.",
                               serializeVolume, deserializeVolume, [](const Volume& v) { return v.memoryBytes(); });
     registerValueType<Table>("Structured data (JSON): statistics, per-face debug fields, manifests.", serializeTable,
-                             deserializeTable, [](const Table& t) { return t.data.dump().size(); });
+                             deserializeTable, [](const Table& t) { return jsonMemoryBytes(t.data); });
     registerValueType<FileSet>("Output files (path + bytes), written atomically by the engine after a successful run.",
                                serializeFileSet, deserializeFileSet, [](const FileSet& f) {
                                  size_t n = 0;

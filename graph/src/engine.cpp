@@ -9,6 +9,7 @@
 #include <chrono>
 #include <filesystem>
 #include <mutex>
+#include <queue>
 #include <set>
 
 #include <tbb/global_control.h>
@@ -308,10 +309,12 @@ struct Engine::Impl {
       action["outputs"][p.name] = ch.hex();
     }
     putAction(s.key, action);
-    cache.putRecord(identity(i), s.keyParts);
     s.rec.status = "computed";
     s.rec.reason = reason;
     s.rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    Json record = s.keyParts;
+    record["seconds"] = s.rec.seconds;  // a cost estimate for scheduling the next runs (not part of the key)
+    cache.putRecord(identity(i), record);
   }
 
   Value ensureValue(size_t i, const std::string& port) {
@@ -417,9 +420,49 @@ struct Engine::Impl {
       for (auto& [p, ref] : g.nodes[i].inputs) ups.insert(ref.node);
       pending[i] = int(ups.size());
     }
+    // Critical-path-first scheduling: every ready node goes into one queue and each task runs the ready
+    // node with the costliest path below it (ties: the lower index). A node's cost is its compute seconds
+    // of the last run that computed it (kept in its "why" record; 1 s when unknown). Only the order in
+    // which ready nodes start changes (values never depend on it); e.g. after a texture edit the per-level
+    // replay -> filter chain and the manifest fold go before exports that nothing waits for.
+    std::vector<double> depth(N, 1.0);  // cost of the costliest path from i to a sink, i included
+    if (cache.persistent())
+      for (size_t i = 0; i < N; ++i)
+        if (auto r = cache.getRecord(identity(i)); r && r->contains("seconds") && (*r)["seconds"].is_number())
+          depth[i] = std::clamp((*r)["seconds"].get<double>(), 1e-3, 1e6);
+    {
+      const std::vector<double> cost = depth;
+      std::vector<size_t> left(N), order;
+      order.reserve(N);
+      for (size_t i = 0; i < N; ++i)
+        if ((left[i] = consumers[i].size()) == 0) order.push_back(i);
+      std::vector<std::vector<size_t>> ups(N);
+      for (size_t i = 0; i < N; ++i)
+        for (size_t c : consumers[i]) ups[c].push_back(i);
+      for (size_t k = 0; k < order.size(); ++k)
+        for (size_t u : ups[order[k]]) {
+          depth[u] = std::max(depth[u], cost[u] + depth[order[k]]);
+          if (--left[u] == 0) order.push_back(u);
+        }
+    }
+    auto later = [&](size_t a, size_t b) { return depth[a] != depth[b] ? depth[a] < depth[b] : a > b; };
+    std::priority_queue<size_t, std::vector<size_t>, decltype(later)> ready(later);
+    std::mutex readyMutex;
     tbb::task_group tg;
-    std::function<void(size_t)> launch = [&](size_t i) {
-      tg.run([&, i] {
+    std::function<void(size_t)> launch = [&](size_t n) {
+      {
+        std::lock_guard<std::mutex> lock(readyMutex);
+        ready.push(n);
+      }
+      // One task per pushed node; each runs the best node ready when it starts (never an empty queue:
+      // its own push came first, and every task pops exactly one).
+      tg.run([&] {
+        size_t i;
+        {
+          std::lock_guard<std::mutex> lock(readyMutex);
+          i = ready.top();
+          ready.pop();
+        }
         if (cancelled()) return;
         try {
           process(i);

@@ -29,7 +29,7 @@ using OpenMesh::Vec3d;
 namespace {
 
 constexpr int kPrepVersion = 2;  // 2: normal maps prepared as second moments
-constexpr int kItemVersion = 3;        // bump when a face's baked values change for the same inputs (3: colour/SGGX items)
+constexpr int kItemVersion = 4;        // bump when a face's baked values change for the same inputs (3: colour/SGGX items, 4: exact colour means)
 constexpr size_t kItemFaces = 16384;   // faces per bake item (per-item cache granularity)
 
 OIIO::TextureSystem* textureSystem() {
@@ -221,6 +221,165 @@ inline void addS(double* S, const double* nn, double a2, double w) {
   for (int i = 3; i < 6; ++i) S[i] += w * (1.0 - a2) * nn[i];
 }
 
+// ---- Exact colour means (materials whose colour samples all have the same weight) ----
+// Level 0 of a prepared texture as its bilinear interpolant f (texel centres at integer x = s·W − 0.5,
+// y = t·H − 0.5; periodic), with per texel row j the prefix sums of the row interpolant's integrals:
+// prefix[(j·(W+1) + i)·nch + c] = ∫_0^i f(x, j) dx = Σ_{k < i} (t(k, j) + t(k+1, j)) / 2.
+struct Level0 {
+  int W = 0, H = 0, nch = 0;
+  std::vector<float> texels;   // H rows of W texels, nch channels
+  std::vector<double> prefix;  // see above
+  static long wrap(long i, long n) {
+    i %= n;
+    return i < 0 ? i + n : i;
+  }
+  const float* at(long i, long j) const { return texels.data() + (size_t(wrap(j, H)) * size_t(W) + size_t(wrap(i, W))) * size_t(nch); }
+  // out[c] = ∫_a^b f(x, j) dx for integers a, b (any order) and texel row j.
+  void rowIntegral(long a, long b, long j, double* out) const {
+    const double* P = prefix.data() + size_t(wrap(j, H)) * size_t(W + 1) * size_t(nch);
+    const long ra = wrap(a, W), rb = wrap(b, W);
+    const double periods = double((b - rb) / W - (a - ra) / W);
+    for (int c = 0; c < nch; ++c) out[c] = periods * P[size_t(W) * nch + c] + P[size_t(rb) * nch + c] - P[size_t(ra) * nch + c];
+  }
+};
+
+std::unique_ptr<Level0> loadLevel0(const Prepared& p) {
+  auto L = std::make_unique<Level0>();
+  auto in = OIIO::ImageInput::open(p.txPath);
+  if (!in) throw ComputeError("cannot read the prepared texture: " + OIIO::geterror(), p.txPath);
+  const OIIO::ImageSpec spec = in->spec();
+  L->W = spec.width;
+  L->H = spec.height;
+  L->nch = spec.nchannels;
+  if (L->W <= 0 || L->H <= 0 || L->nch != p.channels || L->nch > 6)
+    throw ComputeError("prepared texture has an unexpected size or channel count", p.txPath);
+  L->texels.resize(size_t(L->W) * L->H * L->nch);
+  if (!in->read_image(0, 0, 0, L->nch, OIIO::TypeDesc::FLOAT, L->texels.data()))
+    throw ComputeError("cannot read the prepared texture: " + in->geterror(), p.txPath);
+  in->close();
+  const int W = L->W, H = L->H, nch = L->nch;
+  L->prefix.assign(size_t(W + 1) * H * nch, 0.0);
+  for (int j = 0; j < H; ++j) {
+    double* P = L->prefix.data() + size_t(j) * (W + 1) * nch;
+    for (int i = 0; i < W; ++i) {
+      const float* t0 = L->at(i, j);
+      const float* t1 = L->at(i + 1, j);
+      for (int c = 0; c < nch; ++c) P[size_t(i + 1) * nch + c] = P[size_t(i) * nch + c] + 0.5 * (double(t0[c]) + double(t1[c]));
+    }
+  }
+  return L;
+}
+
+// Mean over the UV triangle (u, v per corner) of the level-0 bilinear interpolant f of each channel of L:
+// the exact area average of the texture over the triangle's footprint (what the sub-triangle samples
+// estimate). Green's theorem: ∬_T f dA = ∮_∂T F dy with F(x, y) = ∫_{x0}^x f(x', y) dx' (x0 = the
+// triangle's leftmost cell). Each edge is split where it crosses a cell boundary; inside one cell F is the
+// row prefix integrals (linear in y) plus a polynomial of degree 2 in x and 1 in y, so along a segment the
+// integrand is a cubic in the edge parameter and Simpson's rule is exact. Cost: O(cell crossings of the
+// edges) per face. Degenerate (zero-area) footprints: f at the centroid.
+void exactMean(const Level0& L, const OpenMesh::Vec2f* uv, double* mean) {
+  const int nch = L.nch;
+  double X[3], Y[3];
+  for (int k = 0; k < 3; ++k) {
+    X[k] = double(uv[k][0]) * L.W - 0.5;
+    Y[k] = (1.0 - double(uv[k][1])) * L.H - 0.5;
+  }
+  const double area = 0.5 * ((X[1] - X[0]) * (Y[2] - Y[0]) - (X[2] - X[0]) * (Y[1] - Y[0]));  // signed
+  if (!(std::abs(area) > 1e-12)) {
+    const double cx = (X[0] + X[1] + X[2]) / 3.0, cy = (Y[0] + Y[1] + Y[2]) / 3.0;
+    const long i = long(std::floor(cx)), j = long(std::floor(cy));
+    const double fx = cx - double(i), fy = cy - double(j);
+    const float *t00 = L.at(i, j), *t10 = L.at(i + 1, j), *t01 = L.at(i, j + 1), *t11 = L.at(i + 1, j + 1);
+    for (int c = 0; c < nch; ++c)
+      mean[c] = t00[c] * (1 - fx) * (1 - fy) + t10[c] * fx * (1 - fy) + t01[c] * (1 - fx) * fy + t11[c] * fx * fy;
+    return;
+  }
+  // F's reference column i0 = the triangle's leftmost cell; per cell (i, j), F = (1 − fy)·lo + fy·hi with
+  // lo = ∫_{i0}^{i} f(·, j) + ∫_i^x f(·, j) (row j's linear interpolant) and hi the same on row j + 1.
+  // The walk keeps i, j and their wrapped values incrementally (no divisions per segment).
+  const int W = L.W, H = L.H;
+  const long i0 = long(std::floor(std::min({X[0], X[1], X[2]})));
+  const long q0 = (i0 - Level0::wrap(i0, W)) / W, r0 = Level0::wrap(i0, W);
+  const size_t rowStride = size_t(W + 1) * size_t(nch);
+  double I[6] = {0, 0, 0, 0, 0, 0};
+  for (int e = 0; e < 3; ++e) {
+    const double px = X[e], py = Y[e], dx = X[(e + 1) % 3] - px, dy = Y[(e + 1) % 3] - py;
+    if (dy == 0) continue;  // F dy = 0 along a horizontal edge
+    // Parameters where the edge crosses x = integer (kx, stepping sx) and y = integer (ky, sy), in order.
+    const long sx = dx > 0 ? 1 : -1, sy = dy > 0 ? 1 : -1;
+    long kx = dx > 0 ? long(std::floor(px)) + 1 : long(std::ceil(px)) - 1;
+    long ky = dy > 0 ? long(std::floor(py)) + 1 : long(std::ceil(py)) - 1;
+    auto tAtX = [&](long k) { return dx == 0 ? 2.0 : (double(k) - px) / dx; };
+    auto tAtY = [&](long k) { return (double(k) - py) / dy; };
+    double tx = tAtX(kx), ty = tAtY(ky), ta = 0;
+    // The cell of the first segment (the one containing the start of the edge, on the edge's side).
+    long i = dx > 0 ? kx - 1 : dx < 0 ? kx : long(std::floor(px));
+    long j = dy > 0 ? ky - 1 : ky;
+    long wi = Level0::wrap(i, W), wj = Level0::wrap(j, H), qi = (i - wi) / W;
+    double Fa[6], SA[6], SB[6];
+    bool haveFa = false;
+    const float *t00 = nullptr, *t10 = nullptr, *t01 = nullptr, *t11 = nullptr;
+    auto evalF = [&](double t, double* F) __attribute__((always_inline)) {
+      const double fx = px + t * dx - double(i), fy = py + t * dy - double(j), h = 0.5 * fx * fx;
+      for (int c = 0; c < nch; ++c) {
+        const double lo = SA[c] + double(t00[c]) * fx + (double(t10[c]) - t00[c]) * h;
+        const double hi = SB[c] + double(t01[c]) * fx + (double(t11[c]) - t01[c]) * h;
+        F[c] = lo + fy * (hi - lo);
+      }
+    };
+    while (ta < 1) {
+      const double tb = std::min({tx, ty, 1.0});
+      if (tb > ta) {
+        const long wi1 = wi + 1 == W ? 0 : wi + 1, wj1 = wj + 1 == H ? 0 : wj + 1;
+        const float* row0 = L.texels.data() + size_t(wj) * size_t(W) * size_t(nch);
+        const float* row1 = L.texels.data() + size_t(wj1) * size_t(W) * size_t(nch);
+        t00 = row0 + size_t(wi) * nch;
+        t10 = row0 + size_t(wi1) * nch;
+        t01 = row1 + size_t(wi) * nch;
+        t11 = row1 + size_t(wi1) * nch;
+        const double* A0 = L.prefix.data() + size_t(wj) * rowStride;
+        const double* A1 = L.prefix.data() + size_t(wj1) * rowStride;
+        const double per = double(qi - q0);
+        for (int c = 0; c < nch; ++c) {  // ∫_{i0}^{i} along texel rows j and j + 1
+          SA[c] = per * A0[size_t(W) * nch + c] + A0[size_t(wi) * nch + c] - A0[size_t(r0) * nch + c];
+          SB[c] = per * A1[size_t(W) * nch + c] + A1[size_t(wi) * nch + c] - A1[size_t(r0) * nch + c];
+        }
+        double Fm[6], Fb[6];
+        if (!haveFa) evalF(ta, Fa);  // F is continuous: later segments start from the previous end value
+        evalF(0.5 * (ta + tb), Fm);
+        evalF(tb, Fb);
+        const double w = (tb - ta) / 6.0 * dy;
+        for (int c = 0; c < nch; ++c) {
+          I[c] += w * (Fa[c] + 4 * Fm[c] + Fb[c]);
+          Fa[c] = Fb[c];
+        }
+        haveFa = true;
+      }
+      ta = tb;
+      if (tx <= tb) {
+        tx = tAtX(kx += sx);
+        i += sx;
+        wi += sx;
+        if (wi == W) {
+          wi = 0;
+          ++qi;
+        } else if (wi < 0) {
+          wi = W - 1;
+          --qi;
+        }
+      }
+      if (ty <= tb) {
+        ty = tAtY(ky += sy);
+        j += sy;
+        wj += sy;
+        if (wj == H) wj = 0;
+        else if (wj < 0) wj = H - 1;
+      }
+    }
+  }
+  for (int c = 0; c < nch; ++c) mean[c] = I[c] / area;
+}
+
 }  // namespace
 
 int samplesForFootprint(double texels, const BakeOptions& opt) {
@@ -332,7 +491,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   std::string firstError;
   const double eps = opt.sggxEpsilon;
 
-  auto bakeFace = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
+  auto bakeSampled = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
     const auto fh = TriMesh::FaceHandle(int(fi));
     const int mi = m.om.property(m.material, fh);
     const bool hasMat = mi >= 0 && size_t(mi) < m.materials.size();
@@ -534,6 +693,78 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     return o;
   };
 
+  // Colour part of a material whose samples all weigh the same (no alpha source, no colour texture with
+  // alpha: w_s = w): albedo = Kd · (area mean of the diffuse map), specular = Ks · (area mean of the specular
+  // map), coverage = w, with the area means exact (exactMean over level 0) instead of sampled. The SGGX part
+  // (roughness / normal-map lookups, weighted by the same w) stays sampled.
+  std::vector<uint8_t> exactColour(m.materials.size(), 0);
+  for (size_t i = 0; i < m.materials.size(); ++i) {
+    const MatTex& T = mats[i];
+    exactColour[i] = T.any() && !T.alpha && !T.alphaFromDiffuse && (!T.diffuse || !T.diffuse->hasAlpha) &&
+                     (T.specFromDiffuse || !T.specular || !T.specular->hasAlpha) && (T.diffuse || T.specular);
+  }
+  std::map<const Prepared*, std::unique_ptr<Level0>> level0;
+  auto level0Of = [&](const Prepared* p) -> const Level0* {
+    if (!p) return nullptr;
+    auto it = level0.find(p);
+    if (it == level0.end()) it = level0.emplace(p, loadLevel0(*p)).first;
+    return it->second.get();
+  };
+  std::vector<std::array<const Level0*, 2>> exactTex(m.materials.size(), {nullptr, nullptr});  // diffuse, specular
+  auto prepareExact = [&](size_t mi) {  // serial: before the faces of material mi are baked
+    if (!exactColour[mi] || exactTex[mi][0] || exactTex[mi][1]) return;
+    exactTex[mi] = {level0Of(mats[mi].diffuse), level0Of(mats[mi].specular)};
+  };
+  auto bakeFace = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
+    const auto fh = TriMesh::FaceHandle(int(fi));
+    const int mi = m.om.property(m.material, fh);
+    if (!(part & kColourPart) || mi < 0 || size_t(mi) >= m.materials.size() || !exactColour[size_t(mi)])
+      return bakeSampled(fi, thr, part);
+    const Material& mt = m.materials[size_t(mi)];
+    const MatTex& T = mats[size_t(mi)];
+    OpenMesh::Vec2f uv[3];
+    int k = 0;
+    for (auto h : m.om.fh_range(fh)) uv[k++] = m.om.texcoord2D(h);
+    // The exact means walk the cells along the edges: footprints beyond 65536 texels per axis (or
+    // non-finite UVs) keep the sampled path, whose cost does not grow with the footprint.
+    for (const Level0* X : exactTex[size_t(mi)]) {
+      if (!X) continue;
+      float lo[2] = {uv[0][0], uv[0][1]}, hi[2] = {uv[0][0], uv[0][1]};
+      bool ok = true;
+      for (int c = 0; c < 3; ++c)
+        for (int a = 0; a < 2; ++a) {
+          ok = ok && std::isfinite(uv[c][a]) && std::abs(uv[c][a]) < 1e5f;
+          lo[a] = std::min(lo[a], uv[c][a]);
+          hi[a] = std::max(hi[a], uv[c][a]);
+        }
+      if (!ok || double(hi[0] - lo[0]) * X->W > 65536.0 || double(hi[1] - lo[1]) * X->H > 65536.0)
+        return bakeSampled(fi, thr, part);
+    }
+    FaceOut o{};
+    if (part & kSggxPart) {
+      o = bakeSampled(fi, thr, kSggxPart);
+    } else {  // the sample count, as the sampled path computes it
+      const double du1 = uv[1][0] - uv[0][0], dv1 = uv[1][1] - uv[0][1];
+      const double du2 = uv[2][0] - uv[0][0], dv2 = uv[2][1] - uv[0][1];
+      o.samples = samplesForFootprint(0.5 * std::abs(du1 * dv2 - du2 * dv1) * T.maxTexels, opt);
+    }
+    double d[6] = {1, 1, 1, 1, 1, 1}, sp[6] = {1, 1, 1, 1, 1, 1};
+    const auto& X = exactTex[size_t(mi)];
+    if (X[0]) exactMean(*X[0], uv, d);
+    if (T.specFromDiffuse) std::copy(d, d + 3, sp);
+    else if (X[1]) exactMean(*X[1], uv, sp);
+    const bool mask = mt.alphaCutoff >= 0;
+    double w = 1.0;
+    if (mt.opacity < 1.f) w = mask ? (double(mt.opacity) >= mt.alphaCutoff ? 1.0 : 0.0) : std::clamp(double(mt.opacity), 0.0, 1.0);
+    else if (mask) w = mt.opacity >= mt.alphaCutoff ? 1.0 : 0.0;
+    for (int c = 0; c < 3; ++c) {
+      o.albedo[c] = float(mt.diffuse[c] * d[c]);  // prepared colour textures have 3 or 4 channels
+      o.specular[c] = float(mt.specular[c] * sp[c]);
+    }
+    o.coverage = float(w);
+    return o;
+  };
+
   // Faces are baked in items: blocks of up to kItemFaces faces of one material, in face order. Each
   // item's key hashes everything its values depend on (bake version, options, working space and config,
   // the material's definition, the content key of each texture it reads, and its faces' positions and
@@ -593,6 +824,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
       const size_t b1 = std::min(faces.size(), b0 + kItemFaces);
       const size_t count = b1 - b0;
       auto run = [&](int part) {
+        if ((part & kColourPart) && slot > 0) prepareExact(slot - 1);
         std::vector<FaceOut> block(count);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 64), [&](const tbb::blocked_range<size_t>& r) {
           OIIO::TextureSystem::Perthread* thr = ts->get_perthread_info();

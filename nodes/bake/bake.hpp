@@ -9,6 +9,15 @@
 // material's largest texture), clamped to [min_samples, max_samples]. Wrap: periodic (UVs outside
 // [0,1] repeat). Bilinear interpolation within MIP levels.
 //
+// Exact colour means: when every sample of a material has the same weight (no alpha map, no diffuse or
+// specular texture with alpha, so w_s = w below), the colour part needs no samples: albedo and specular are
+// Kd · and Ks · the exact area mean over the UV triangle of the texture's bilinear interpolant at level 0
+// (periodic), computed by clipping the triangle against the bilinear cells (between texel centres): cells
+// inside the triangle from per-row prefix sums of cell integrals, boundary pieces from their exact moments
+// (1, x, y, xy). This is the value the sampled estimate converges to; cost O(footprint perimeter) per face.
+// The SGGX part (roughness / normal-map lookups) stays sampled. Faces whose footprint spans more than 65536
+// texels along u or v (or with |u|, |v| >= 1e5 or non-finite UVs) keep the sampled colour path.
+//
 // Colour: colour textures (diffuse, specular) are converted to the OCIO config's scene_linear space
 // per texel (color/color_config.hpp) and alpha-premultiplied before MIP-mapping, so filtering and
 // averaging happen on linear, premultiplied values; roughness, alpha and normal maps are data.

@@ -9,9 +9,10 @@ namespace lodgraph {
 NodeType makeMergeMeshesNodeType() {
   NodeType t;
   t.name = "MergeMeshes";
-  t.version = 1;
+  t.version = 2;  // 2: a copied as a whole (keeps its vertex order and isolated vertices)
   t.category = "mesh";
   t.doc = "Concatenates mesh a and mesh b (faces of a first; b's material indices offset by a's material count). "
+          "a is copied as it is (vertex, face and corner order); b's vertices follow, numbered in order of first use. "
           "Per-face attributes, sources and UVs are kept.";
   t.inputs = {{"a", "Mesh", "first mesh"}, {"b", "Mesh", "second mesh"}};
   t.outputs = {{"mesh", "Mesh", "a followed by b"}};

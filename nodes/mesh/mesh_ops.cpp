@@ -62,7 +62,30 @@ Mesh filterFaces(const Mesh& m, const std::function<bool(int)>& keep) {
   return out;
 }
 
+namespace {
+bool hasDeletedElements(const TriMesh& om) {
+  for (auto v : om.all_vertices())
+    if (om.status(v).deleted()) return true;
+  for (auto f : om.all_faces())
+    if (om.status(f).deleted()) return true;
+  for (auto e : om.all_edges())
+    if (om.status(e).deleted()) return true;
+  return false;
+}
+}  // namespace
+
 Mesh mergeMeshes(const Mesh& a, const Mesh& b) {
+  if (!hasDeletedElements(a.om)) {
+    // a is a valid mesh: copied as a whole (its vertices, faces, corners and attributes, in its order),
+    // instead of re-adding its faces one by one; b's faces follow.
+    Mesh out(a);
+    if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;
+    out.materials.insert(out.materials.end(), b.materials.begin(), b.materials.end());
+    out.om.reserve(a.om.n_vertices() + b.om.n_vertices(), a.om.n_edges() + b.om.n_edges(), a.om.n_faces() + b.om.n_faces());
+    std::vector<TriMesh::VertexHandle> vb(b.om.n_vertices());
+    for (auto f : b.om.faces()) appendFace(b, f, out, vb, int(a.materials.size()));
+    return out;
+  }
   Mesh out;
   copyHeader(a, out);
   if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;

@@ -16,6 +16,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "common/alpha_maps.hpp"
 #include "lodgraph/error.hpp"
 #include "render/sggx.hpp"
 
@@ -48,29 +49,10 @@ inline V3 cross(const V3& a, const V3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
-// ---------------------------------------------------------------------------------------------
-// Texture system for alpha maps (raw files; alpha is data, so no colour conversion).
-OIIO::TextureSystem* alphaTextureSystem() {
-  static OIIO::TextureSystem* ts = [] {
-    OIIO::TextureSystem* t = OIIO::TextureSystem::create(false);  // intentionally never destroyed
-    t->attribute("max_memory_MB", 512.0f);
-    t->attribute("autotile", 0);
-    t->attribute("automip", 0);
-    return t;
-  }();
-  return ts;
-}
-
-struct AlphaMap {
-  OIIO::TextureSystem::TextureHandle* handle = nullptr;
-  int channel = 0;
-  std::string path;
-};
-
 // Per-face record of the alpha-tested geometry.
 struct PartialFace {
   uint32_t face;
-  int32_t alphaMap;     // index into MeshScene::maps, -1: constant coverage
+  int32_t alphaMap;     // index into *MeshScene::maps, -1: constant coverage
   float coverage;       // constant coverage (alphaMap < 0) or the material opacity (alphaMap >= 0)
   float cutoff;         // >= 0: MASK test; < 0: stochastic
   float uv[6];
@@ -79,7 +61,7 @@ struct PartialFace {
 struct RayCtx {
   RTCIntersectContext base;
   uint64_t key = 0;  // per ray sample and purpose
-  OIIO::TextureSystem::Perthread* thr = nullptr;
+  alpha::PerThread* thr = nullptr;
   const struct MeshScene* scene = nullptr;
 };
 
@@ -89,41 +71,23 @@ struct MeshScene {
   unsigned opaqueGeom = RTC_INVALID_GEOMETRY_ID, partialGeom = RTC_INVALID_GEOMETRY_ID;
   std::vector<uint32_t> opaqueFace;
   std::vector<PartialFace> partial;
-  std::vector<AlphaMap> maps;
+  std::unique_ptr<alpha::AlphaMaps> maps;  // Textures mode: the used materials' alpha maps
   // Per input face shading data.
   std::vector<std::array<float, 3>> normal, albedo, specular;
   std::vector<S6> sggx;
   bool anySpecular = false;
-  mutable std::atomic<bool> lookupFailed{false};
-  mutable std::mutex errMutex;
-  mutable std::string firstError;
 
   ~MeshScene() {
     if (scene) rtcReleaseScene(scene);
     if (device) rtcReleaseDevice(device);
   }
 
-  double alphaAt(const PartialFace& pf, float bu, float bv, OIIO::TextureSystem::Perthread* thr) const {
+  double alphaAt(const PartialFace& pf, float bu, float bv, alpha::PerThread* thr) const {
     if (pf.alphaMap < 0) return pf.coverage;
     const float w0 = 1.f - bu - bv;
     const float u = w0 * pf.uv[0] + bu * pf.uv[2] + bv * pf.uv[4];
     const float v = w0 * pf.uv[1] + bu * pf.uv[3] + bv * pf.uv[5];
-    const AlphaMap& M = maps[pf.alphaMap];
-    OIIO::TextureOpt to;
-    to.swrap = to.twrap = OIIO::TextureOpt::WrapPeriodic;
-    to.interpmode = OIIO::TextureOpt::InterpBilinear;
-    to.mipmode = OIIO::TextureOpt::MipModeNoMIP;
-    to.firstchannel = M.channel;
-    float a = 1.f;
-    auto* ts = alphaTextureSystem();
-    if (!ts->texture(M.handle, thr, to, u, 1.f - v, 0.f, 0.f, 0.f, 0.f, 1, &a)) {
-      if (!lookupFailed.exchange(true)) {
-        std::lock_guard<std::mutex> l(errMutex);
-        firstError = M.path + ": texture lookup failed: " + ts->geterror();
-      }
-      a = 1.f;
-    }
-    return double(a) * pf.coverage;
+    return double(maps->lookup(pf.alphaMap, u, v, thr)) * pf.coverage;
   }
 };
 
@@ -155,39 +119,8 @@ std::unique_ptr<MeshScene> buildMeshScene(const Mesh& m, AlphaSource alpha) {
   // Alpha maps of used materials.
   std::vector<int> matMap(m.materials.size(), -1);
   if (alpha == AlphaSource::Textures) {
-    std::vector<bool> used(m.materials.size(), false);
-    for (auto f : m.om.faces()) {
-      int mi = m.om.property(m.material, f);
-      if (mi >= 0 && size_t(mi) < used.size()) used[mi] = true;
-    }
-    auto* ts = alphaTextureSystem();
-    for (size_t i = 0; i < m.materials.size(); ++i) {
-      const Material& mt = m.materials[i];
-      if (!used[i] || mt.alphaMap.path.empty()) continue;
-      const std::string& p = mt.alphaMap.path;
-      if (!std::filesystem::exists(p))
-        throw InputError("alpha texture of material '" + mt.name + "'" + (mt.location.empty() ? "" : " (" + mt.location + ")") +
-                             " not found", p);
-      int found = -1;
-      for (size_t k = 0; k < S->maps.size(); ++k)
-        if (S->maps[k].path == p) found = int(k);
-      if (found < 0) {
-        AlphaMap M;
-        M.path = p;
-        M.handle = ts->get_texture_handle(OIIO::ustring(p));
-        int nch = 0;
-        if (!M.handle || !ts->get_texture_info(M.handle, nullptr, 0, OIIO::ustring("channels"), OIIO::TypeDesc::INT, &nch) || nch < 1) {
-          std::string e = ts->geterror();
-          for (char& c : e)
-            if (c == '\n') c = ' ';
-          throw InputError("cannot read alpha texture of material '" + mt.name + "': " + e, p);
-        }
-        M.channel = nch == 4 ? 3 : nch == 2 ? 1 : 0;
-        found = int(S->maps.size());
-        S->maps.push_back(M);
-      }
-      matMap[i] = found;
-    }
+    S->maps = std::make_unique<alpha::AlphaMaps>(m);
+    for (size_t i = 0; i < m.materials.size(); ++i) matMap[i] = S->maps->mapOfMaterial(int(i));
   }
   std::vector<std::array<float, 3>> verts;
   verts.reserve(m.vertexCount());
@@ -436,7 +369,7 @@ struct Renderer {
   double tFar = 1e30;
 
   // Mesh visibility toward the sun from p (offset already applied). True if unoccluded.
-  bool meshVisible(const V3& p, uint64_t key, OIIO::TextureSystem::Perthread* thr) const {
+  bool meshVisible(const V3& p, uint64_t key, alpha::PerThread* thr) const {
     if (!M) return true;
     RayCtx ctx;
     rtcInitIntersectContext(&ctx.base);
@@ -474,7 +407,7 @@ struct Renderer {
     double rgb[3] = {0, 0, 0};
   };
 
-  Sample trace(const V3& o, const V3& d, uint64_t key, OIIO::TextureSystem::Perthread* thr, VolumeAcc* A,
+  Sample trace(const V3& o, const V3& d, uint64_t key, alpha::PerThread* thr, VolumeAcc* A,
                RenderStats& st) const {
     Sample out;
     // 1. Mesh.
@@ -726,17 +659,7 @@ bool sceneBounds(const Mesh* mesh, const Volume* volume, V3& lo, V3& hi) {
   return any;
 }
 
-std::vector<std::string> alphaTextureFiles(const Mesh& m) {
-  std::vector<bool> used(m.materials.size(), false);
-  for (auto f : m.om.faces()) {
-    int mi = m.om.property(m.material, f);
-    if (mi >= 0 && size_t(mi) < used.size()) used[mi] = true;
-  }
-  std::set<std::string> s;
-  for (size_t i = 0; i < m.materials.size(); ++i)
-    if (used[i] && !m.materials[i].alphaMap.path.empty()) s.insert(m.materials[i].alphaMap.path);
-  return {s.begin(), s.end()};
-}
+std::vector<std::string> alphaTextureFiles(const Mesh& m) { return alpha::alphaTextureFiles(m); }
 
 RenderImages renderScene(const Mesh* mesh, const Volume* volume, const std::vector<Camera>& cams,
                          const RenderOptions& opt, Interrupter& intr, RenderStats* statsOut) {
@@ -793,7 +716,7 @@ RenderImages renderScene(const Mesh* mesh, const Volume* volume, const std::vect
     for (int y0 = 0; y0 < cam.height; y0 += chunk) {
       const int y1 = std::min(cam.height, y0 + chunk);
       tbb::parallel_for(tbb::blocked_range<int>(y0, y1, 1), [&](const tbb::blocked_range<int>& r) {
-        OIIO::TextureSystem::Perthread* thr = alphaTextureSystem()->get_perthread_info();
+        alpha::PerThread* thr = alpha::perThread();
         std::unique_ptr<VolumeAcc> acc;
         if (R.V) acc = std::make_unique<VolumeAcc>(*R.V);
         for (int y = r.begin(); y < r.end(); ++y) {
@@ -821,7 +744,7 @@ RenderImages renderScene(const Mesh* mesh, const Volume* volume, const std::vect
           }
         }
       });
-      if (ms && ms->lookupFailed.load()) throw InputError(ms->firstError);
+      if (ms && ms->maps && ms->maps->failed()) throw InputError(ms->maps->firstError());
       donePixels += uint64_t(y1 - y0) * cam.width;
       intr.checkpoint(float(double(donePixels) / double(std::max<uint64_t>(1, totalPixels))));
     }

@@ -69,7 +69,7 @@ NodeType makeSimplifyNodeType() {
     auto t0 = std::chrono::steady_clock::now();
     std::shared_ptr<const CollapseRecord> rec = simplify::simplifyMacroSurfaces(*in, opt, ctx.interrupter(), &st);
     auto t1 = std::chrono::steady_clock::now();
-    auto out = simplify::replayPrefilter(*rec, *in, ctx.interrupter());
+    auto out = simplify::replayPrefilterOnInput(*rec, *in, ctx.interrupter());  // `in` was just hashed
     auto t2 = std::chrono::steady_clock::now();
     auto stats = std::make_shared<Table>();
     stats->data = st.toJson();

@@ -110,17 +110,24 @@ Hash128 geometryHash(const Mesh& m) {
   Hasher h;
   h.add(uint64_t(om.n_vertices()));
   if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(Vec3));
-  std::vector<uint32_t> idx;
-  idx.reserve(om.n_faces() * 3);
-  for (auto f : om.faces()) {
-    auto he = om.halfedge_handle(f);
+  // Face corners (to-vertex of the face's halfedge and of its two successors) of the non-deleted faces,
+  // streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
+  const size_t nf = om.n_faces();
+  h.add(uint64_t(nf));
+  constexpr size_t kChunk = 3 * 1024;
+  uint32_t idx[kChunk];
+  size_t n = 0;
+  for (size_t f = 0; f < nf; ++f) {
+    const FH fh{int(f)};
+    if (om.status(fh).deleted()) continue;
+    HH he = om.halfedge_handle(fh);
     for (int k = 0; k < 3; ++k) {
-      idx.push_back(uint32_t(om.to_vertex_handle(he).idx()));
+      idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
       he = om.next_halfedge_handle(he);
     }
+    if (n == kChunk) h.addRaw(idx, n * 4), n = 0;
   }
-  h.add(uint64_t(om.n_faces()));
-  if (!idx.empty()) h.addRaw(idx.data(), idx.size() * 4);
+  if (n) h.addRaw(idx, n * 4);
   return h.digest();
 }
 
@@ -243,8 +250,10 @@ bool solveSym3(double h00, double h01, double h02, double h11, double h12, doubl
   return std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
 }
 
-// Indexed binary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
-// entries); ties are broken by the edge id, so the order is deterministic.
+// Indexed 4-ary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
+// entries); ties are broken by the edge id, so the order is a strict total order (deterministic, and
+// independent of the heap's arity or layout). 4-ary: half the levels of a binary heap, and the 4
+// children of a node (16 bytes each) share one cache line.
 class EdgeHeap {
  public:
   void init(size_t n) { pos_.assign(n, kAbsent), h_.clear(), h_.reserve(n); }
@@ -253,10 +262,12 @@ class EdgeHeap {
   uint32_t top() const { return h_[0].e; }
   double key(uint32_t e) const { return h_[pos_[e]].k; }
   bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
+  void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
   // Bulk load (then call heapify once).
   void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back({k, e}); }
   void heapify() {
-    for (size_t i = h_.size() / 2; i-- > 0;) down(uint32_t(i));
+    for (size_t i = h_.size() / 4 + 1; i-- > 0;)
+      if (i < h_.size()) down(uint32_t(i));
   }
   void set(uint32_t e, double k) {
     if (pos_[e] == kAbsent) {
@@ -292,7 +303,7 @@ class EdgeHeap {
   void up(uint32_t i) {
     const Item x = h_[i];
     while (i > 0) {
-      const uint32_t p = (i - 1) / 2;
+      const uint32_t p = (i - 1) / 4;
       if (!less(x, h_[p])) break;
       h_[i] = h_[p], pos_[h_[i].e] = i, i = p;
     }
@@ -302,15 +313,41 @@ class EdgeHeap {
     const Item x = h_[i];
     const uint32_t n = uint32_t(h_.size());
     for (;;) {
-      uint32_t c = 2 * i + 1;
-      if (c >= n) break;
-      if (c + 1 < n && less(h_[c + 1], h_[c])) ++c;
+      const uint32_t c0 = 4 * i + 1;
+      if (c0 >= n) break;
+      uint32_t c = c0;
+      const uint32_t ce = std::min(c0 + 4, n);
+      for (uint32_t j = c0 + 1; j < ce; ++j)
+        if (less(h_[j], h_[c])) c = j;
       if (!less(h_[c], x)) break;
       h_[i] = h_[c], pos_[h_[i].e] = i, i = c;
     }
     h_[i] = x, pos_[x.e] = i;
   }
-  std::vector<Item> h_;
+  // Items at offset 3 of a 64-byte line: the children 4i+1..4i+4 of any node then fill one line.
+  struct alignas(64) Line {
+    Item it[4];
+  };
+  class Storage {
+   public:
+    void clear() { n_ = 0; }
+    void reserve(size_t n) { lines_.reserve((n + 3) / 4 + 1); }
+    size_t size() const { return n_; }
+    bool empty() const { return n_ == 0; }
+    Item& operator[](size_t i) { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
+    const Item& operator[](size_t i) const { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
+    Item& back() { return (*this)[n_ - 1]; }
+    void push_back(const Item& x) {
+      if (((n_ + 3) >> 2) >= lines_.size()) lines_.emplace_back();
+      (*this)[n_++] = x;
+    }
+    void pop_back() { --n_; }
+
+   private:
+    std::vector<Line> lines_;
+    size_t n_ = 0;
+  };
+  Storage h_;
   std::vector<uint32_t> pos_;
 };
 
@@ -344,6 +381,7 @@ class VertexFaces {
     pool_.resize(total);
   }
   uint32_t size(uint32_t v) const { return cnt_[v]; }
+  void prefetch(uint32_t v) const { __builtin_prefetch(&cnt_[v]), __builtin_prefetch(&off_[v]); }
   const uint32_t* data(uint32_t v) const { return pool_.data() + off_[v]; }
   void add(uint32_t v, uint32_t f) {
     if (cnt_[v] == cap_[v]) {  // relocate to the end of the pool with twice the capacity
@@ -389,8 +427,8 @@ class Simplifier {
       if ((++iter & 4095) == 0) intr_.checkpoint(std::min(0.99f, float(st_.collapses) / float(initial)));
       ++st_.heapPops;
       const uint32_t e = heap_.top();
-      if (es_[e].dirty) {  // placement may have changed since the key was computed: re-evaluate in place
-        es_[e].dirty = 0;
+      if (dirty_[e]) {  // placement may have changed since the key was computed: re-evaluate in place
+        dirty_[e] = 0;
         const double c = evalEdge(e);
         if (!std::isfinite(c)) {
           heap_.remove(e);
@@ -403,7 +441,7 @@ class Simplifier {
       }
       const double cost = heap_.key(e);
       heap_.remove(e);
-      if (!tryCollapse(e, cost, false)) es_[e].rejected = ownTooLong_ ? 2 : 1;
+      if (!tryCollapse(e, cost, false)) rej_[e] = ownTooLong_ ? 2 : 1;
     }
     if (opt_.verifyTermination) {
       const Stats saved = st_;
@@ -456,18 +494,24 @@ class Simplifier {
     locked_.assign(nv, 0);
     quad_.assign(nv, Quadric());
     parent.assign(nv, -1);
-    for (auto f : iom_.faces())
-      if (!iom_.property(in_.macro, f))
-        for (uint32_t k = 0; k < 3; ++k) locked_[fv_[3 * size_t(f.idx()) + k]] = 1;
-    for (auto v : iom_.vertices()) {
-      if (!locked_[v.idx()]) locked_[v.idx()] = iom_.is_boundary(v) || !iom_.is_manifold(v) || iom_.is_isolated(v);
-      (locked_[v.idx()] ? st_.lockedVertices : st_.freeVertices)++;
+    const uint8_t* macro = iom_.property(in_.macro).data_vector().data();
+    for (size_t f = 0; f < nf; ++f)
+      if (!macro[f])
+        for (uint32_t k = 0; k < 3; ++k) locked_[fv_[3 * f + k]] = 1;
+    // OpenMesh's is_boundary(v) || !is_manifold(v) || is_isolated(v), from the compact structure: a vertex
+    // with a boundary halfedge (an outgoing one exists then, and a non-manifold vertex has at least two), or
+    // with no face.
+    for (size_t he = 0; he < 3 * nf; ++he)
+      if (opp_[he] == kNone) locked_[fv_[he]] = locked_[fv_[prv(uint32_t(he))]] = 1;
+    for (size_t v = 0; v < nv; ++v) {
+      if (count[v] == 0) locked_[v] = 1;
+      (locked_[v] ? st_.lockedVertices : st_.freeVertices)++;
     }
     // Quadrics from the macro-surface faces only (sub-resolution geometry is not part of the surface).
-    for (auto fh : iom_.faces()) {
-      if (!iom_.property(in_.macro, fh)) continue;
+    for (size_t fi = 0; fi < nf; ++fi) {
+      if (!macro[fi]) continue;
       ++st_.macroFaces;
-      const uint32_t* c = &fv_[3 * size_t(fh.idx())];
+      const uint32_t* c = &fv_[3 * fi];
       const uint32_t a = c[0], b = c[1], cc = c[2];
       if (locked_[a] && locked_[b] && locked_[cc]) continue;  // never part of a collapse cost
       Vec3 n = OpenMesh::cross(P(b) - P(a), P(cc) - P(a));
@@ -478,11 +522,14 @@ class Simplifier {
       for (uint32_t v : {a, b, cc}) quad_[v].addPlane(n, d, w);
     }
     es_.assign(ne, EdgeState());
+    dir_.assign(ne, 0), rej_.assign(ne, 0), dirty_.assign(ne, 0);
     heap_.init(ne);
     if (opt_.placement == Placement::Volume) {
       auto [lo, hi] = in_.bounds();
       origin_ = 0.5 * (lo + hi);
       vsum_.resize(nv);
+      Po_.resize(nv);
+      for (uint32_t v = 0; v < nv; ++v) Po_[v] = P(v) - origin_;
       for (uint32_t v = 0; v < nv; ++v) updateSums(v);
     }
     for (uint32_t e = 0; e < ne; ++e) {
@@ -499,11 +546,11 @@ class Simplifier {
     VolumeSums s;
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
-    const Vec3 pv = P(v) - origin_;
+    const Vec3 pv = Po_[v];
     for (uint32_t i = 0; i < n; ++i) {
       const uint32_t f = fs[i], k = corner(f, v);
       const uint32_t* c = &fv_[3 * size_t(f)];
-      const Vec3 u = P(c[k == 2 ? 0 : k + 1]) - origin_, w = P(c[k == 0 ? 2 : k - 1]) - origin_;
+      const Vec3 &u = Po_[c[k == 2 ? 0 : k + 1]], &w = Po_[c[k == 0 ? 2 : k - 1]];
       const Vec3 uw = OpenMesh::cross(u, w);
       const Vec3 nf = OpenMesh::cross(u - pv, w - pv);
       s.D += OpenMesh::dot(pv, uw);
@@ -523,6 +570,17 @@ class Simplifier {
       const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
       fn(edgeOf_[nxt(hin)]);
       if (opp_[hin] == kNone) fn(edgeOf_[hin]);
+    }
+  }
+  // As forEachEdge, with the edge's other endpoint: fn(edge, u).
+  template <class Fn>
+  void forEachEdgeOther(uint32_t v, Fn&& fn) const {
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
+      fn(edgeOf_[nxt(hin)], fv_[nxt(hin)]);
+      if (opp_[hin] == kNone) fn(edgeOf_[hin], fv_[prv(hin)]);
     }
   }
   // Calls fn(u) for every neighbour u of v (once per incident edge).
@@ -548,11 +606,11 @@ class Simplifier {
     q += quad_[b];
     Vec3 p;
     if (la) {
-      es_[e].dir = 1, p = P(a);  // collapse b into locked a
+      dir_[e] = 1, p = P(a);  // collapse b into locked a
     } else if (lb) {
-      es_[e].dir = 0, p = P(b);
+      dir_[e] = 0, p = P(b);
     } else {
-      es_[e].dir = 0;
+      dir_[e] = 0;
       p = place(q, a, b, h0);
     }
     es_[e].pos = p;
@@ -635,7 +693,7 @@ class Simplifier {
   }
 
   bool tryCollapse(uint32_t e, double cost, bool dryRun) {
-    const uint32_t h = es_[e].dir ? opp_[heOf_[e]] : heOf_[e];
+    const uint32_t h = dir_[e] ? opp_[heOf_[e]] : heOf_[e];
     ownTooLong_ = false;
     if (h == kNone || opp_[h] == kNone) return ++st_.rejectedLink, false;  // boundary edge (never free)
     const uint32_t from = fv_[prv(h)], to = fv_[h];
@@ -711,6 +769,7 @@ class Simplifier {
 
     collapse(h);
     P_[to] = p;
+    if (!Po_.empty()) Po_[to] = p - origin_;
     quad_[to] += quad_[from];
     parent[from] = int32_t(to);
     ++st_.collapses;
@@ -725,25 +784,34 @@ class Simplifier {
       updateSums(to);
       forEachNeighbor(to, [&](uint32_t n) { updateSums(n); });
     }
-    forEachEdge(to, [&](uint32_t k) {
-      es_[k].rejected = 0, es_[k].dirty = 0;
+    // The edges of `to` and their other ends (= forEachEdge / forEachNeighbor order), their data
+    // prefetched first: the loads of the evaluations below then overlap instead of missing one by one.
+    ring_.clear();
+    forEachEdgeOther(to, [&](uint32_t k, uint32_t n) {
+      ring_.push_back({k, n});
+      __builtin_prefetch(&heOf_[k]), __builtin_prefetch(&es_[k]), heap_.prefetch(k);
+      __builtin_prefetch(&quad_[n]), __builtin_prefetch(reinterpret_cast<const char*>(&quad_[n]) + 64);
+      __builtin_prefetch(&P_[n]), vf_.prefetch(n);
+    });
+    for (const auto& [k, n] : ring_) {
+      rej_[k] = 0, dirty_[k] = 0;
       const double c = evalEdge(k);
       if (!std::isfinite(c)) heap_.remove(k);
       else heap_.set(k, c);
-    });
-    forEachNeighbor(to, [&](uint32_t n) {
-      forEachEdge(n, [&](uint32_t k) {
-        const uint32_t hh = heOf_[k];
-        if (fv_[hh] == to || fv_[prv(hh)] == to) return;
-        if (es_[k].rejected == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
-          es_[k].rejected = 0;
-          es_[k].dirty = vol;
+    }
+    for (const auto& rn : ring_) {
+      const uint32_t n = rn.second;
+      forEachEdgeOther(n, [&](uint32_t k, uint32_t other) {
+        if (other == to) return;  // edges of `to`: re-evaluated above
+        if (rej_[k] == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
+          rej_[k] = 0;
+          dirty_[k] = vol;
           if (std::isfinite(es_[k].cost) && !heap_.contains(k)) heap_.set(k, es_[k].cost);
         } else if (vol) {
-          es_[k].dirty = 1;
+          dirty_[k] = 1;
         }
       });
-    });
+    }
     return true;
   }
 
@@ -803,17 +871,20 @@ class Simplifier {
   struct EdgeState {
     Vec3 pos{0, 0, 0};  // placement of the collapse
     double cost = 0;    // its QEM cost (+inf: not collapsible)
-    uint8_t dir = 0;    // 1: collapse along the opposite of heOf_
-    uint8_t rejected = 0;  // 1: illegal at last try, 2: the edge itself too long
-    uint8_t dirty = 0;     // placement may be stale (volume): re-evaluate when popped
   };
-  std::vector<EdgeState> es_;
+  std::vector<EdgeState> es_;  // 32 bytes per edge
+  // Per-edge flags, kept apart from es_ so that the 2-ring scan after a collapse reads one byte per edge.
+  std::vector<uint8_t> dir_;    // 1: collapse along the opposite of heOf_
+  std::vector<uint8_t> rej_;    // 1: illegal at last try, 2: the edge itself too long
+  std::vector<uint8_t> dirty_;  // placement may be stale (volume): re-evaluate when popped
   std::vector<uint8_t> locked_;
   std::vector<Quadric> quad_;
   EdgeHeap heap_;
   std::vector<VolumeSums> vsum_;
+  std::vector<Vec3> Po_;  // volume placement: positions relative to origin_ (P - origin_, kept up to date)
   Vec3 origin_{0, 0, 0};
   std::vector<uint32_t> faces_;
+  std::vector<std::pair<uint32_t, uint32_t>> ring_;  // (edge, other end) around the vertex just collapsed into
   std::vector<double> aBefore_, aAfter_;
   CompactWeights cw_;
 };
@@ -868,15 +939,22 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   for (size_t v = 0; v < nv; ++v)
     if (newV[v] >= 0) om.add_vertex(s.P_[v]);
   rec->vertexMap.assign(nv, -1);
+  std::vector<int32_t>& par = s.parent;  // path-compressed in place (not used afterwards)
   for (size_t v = 0; v < nv; ++v) {
     int32_t r = int32_t(v);
-    while (s.parent[r] >= 0) r = s.parent[r];
+    while (par[r] >= 0) r = par[r];
+    for (int32_t w = int32_t(v); par[w] >= 0;) {
+      const int32_t n = par[w];
+      par[w] = r, w = n;
+    }
     rec->vertexMap[v] = newV[r];
     if (newV[r] < 0) throw ComputeError("Simplify: internal error, vertex " + std::to_string(v) + " lost");
   }
   rec->faceMap.assign(nf, -1);
   rec->outFaceSource.resize(nfo);
   rec->outCornerSource.resize(nfo * 3);
+  // Connectivity first (add_face, as deserializeMesh: the same OpenMesh numbering), then the per-face and
+  // per-corner properties through their arrays.
   for (size_t F = 0; F < nf; ++F) {
     if (!s.faceAlive_[F]) continue;
     const uint32_t* c = &s.fv_[3 * F];
@@ -888,18 +966,38 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     HH h = om.halfedge_handle(f);
     while (om.to_vertex_handle(h).idx() != c0) h = om.next_halfedge_handle(h);
     om.set_halfedge_handle(f, h);
-    geo->setDefaultAttributes(f);
-    const FH iF = FH(int(F));
-    om.property(geo->macro, f) = iom.property(in.macro, iF);
-    om.property(geo->source, f) = iom.property(in.source, iF);
-    HH ih = iom.halfedge_handle(iF);
-    for (int k = 0; k < 3; ++k) {
-      om.set_texcoord2D(h, iom.texcoord2D(ih));
-      h = om.next_halfedge_handle(h), ih = iom.next_halfedge_handle(ih);
-      rec->outCornerSource[3 * size_t(f.idx()) + k] = uint32_t(3 * F + k);
-    }
     rec->faceMap[F] = f.idx();
     rec->outFaceSource[f.idx()] = uint32_t(F);
+  }
+  {
+    Rgb* al = om.property(geo->albedo).data_vector().data();
+    Rgb* sp = om.property(geo->specular).data_vector().data();
+    Sggx* sg = om.property(geo->sggx).data_vector().data();
+    float* cov = om.property(geo->coverage).data_vector().data();
+    int32_t* mat = om.property(geo->material).data_vector().data();
+    uint8_t* mac = om.property(geo->macro).data_vector().data();
+    int32_t* src = om.property(geo->source).data_vector().data();
+    const uint8_t* imac = iom.property(in.macro).data_vector().data();
+    const int32_t* isrc = iom.property(in.source).data_vector().data();
+    const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+    for (size_t f = 0; f < nfo; ++f) {
+      const uint32_t F = rec->outFaceSource[f];
+      // Mesh::setDefaultAttributes, then macro and source from the input face.
+      al[f] = {0.8f, 0.8f, 0.8f};
+      sp[f] = {0.f, 0.f, 0.f};
+      sg[f] = {0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
+      cov[f] = 1.f;
+      mat[f] = -1;
+      mac[f] = imac[F];
+      src[f] = isrc[F];
+      HH h = om.halfedge_handle(FH(int(f)));
+      HH ih = iom.halfedge_handle(FH(int(F)));
+      for (int k = 0; k < 3; ++k) {
+        om.set_texcoord2D(h, itc[ih.idx()]);
+        h = om.next_halfedge_handle(h), ih = iom.next_halfedge_handle(ih);
+        rec->outCornerSource[3 * f + k] = uint32_t(3 * F + k);
+      }
+    }
   }
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();
@@ -907,33 +1005,41 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   return rec;
 }
 
-std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
+namespace {
+void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
   const TriMesh& iom = attributed.om;
   if (iom.n_vertices() != rec.inVertices || iom.n_faces() != rec.inFaces)
     throw InputError("PrefilterReplay: input mesh has " + std::to_string(iom.n_vertices()) + " vertices / " +
                          std::to_string(iom.n_faces()) + " faces, the record expects " + std::to_string(rec.inVertices) +
                          " / " + std::to_string(rec.inFaces) + " (not the mesh that was simplified)",
                      attributed.sourceName);
-  if (!(geometryHash(attributed) == rec.inGeometry))
-    throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
-                     attributed.sourceName);
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
+}
+
+std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
+  const TriMesh& iom = attributed.om;
+  const Rgb* ial = iom.property(attributed.albedo).data_vector().data();
+  const Rgb* isp = iom.property(attributed.specular).data_vector().data();
+  const Sggx* isg = iom.property(attributed.sggx).data_vector().data();
+  const float* icov = iom.property(attributed.coverage).data_vector().data();
+  const int32_t* imat = iom.property(attributed.material).data_vector().data();
+  const OpenMesh::Vec2f* itc = iom.htexcoords2D();
   // Only the faces named by the log are filtered: they get a dense slot (in order of first use) and
   // the same arithmetic as applyOp; every other face keeps its input attributes (a float -> double ->
   // float round trip is exact, so this equals filtering all faces). Cost O(entries) + O(output faces).
   constexpr uint32_t kNoSlot = 0xffffffffu;
-  std::vector<uint32_t> slot(rec.inFaces, kNoSlot);
+  std::vector<uint32_t> slot(rec.entryFace.empty() ? 0 : rec.inFaces, kNoSlot);  // none: no face is filtered
   std::vector<double> attrs;
+  attrs.reserve(std::min<size_t>(rec.entryFace.size(), rec.inFaces) * kChannels);
   for (uint32_t F : rec.entryFace) {
     if (slot[F] != kNoSlot) continue;
     slot[F] = uint32_t(attrs.size() / kChannels);
-    const FH fh = FH(int(F));
-    const Rgb& al = iom.property(attributed.albedo, fh);
-    const Rgb& sp = iom.property(attributed.specular, fh);
-    const Sggx& sg = iom.property(attributed.sggx, fh);
+    const Rgb& al = ial[F];
+    const Rgb& sp = isp[F];
+    const Sggx& sg = isg[F];
     for (int c = 0; c < 3; ++c) attrs.push_back(al[c]);
     for (int c = 0; c < 3; ++c) attrs.push_back(sp[c]);
-    attrs.push_back(iom.property(attributed.coverage, fh));
+    attrs.push_back(icov[F]);
     for (int c = 0; c < 6; ++c) attrs.push_back(sg[c]);
   }
   for (size_t i = 0; i < rec.ops.size(); ++i) {
@@ -946,34 +1052,47 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
   out->colorSpace = attributed.colorSpace;
   out->sourceName = attributed.sourceName;
   TriMesh& om = out->om;
-  for (auto f : om.faces()) {
-    const uint32_t F = rec.outFaceSource[f.idx()];
-    Rgb& al = om.property(out->albedo, f);
-    Rgb& sp = om.property(out->specular, f);
-    Sggx& s = om.property(out->sggx, f);
-    if (slot[F] == kNoSlot) {
-      const FH fh = FH(int(F));
-      al = iom.property(attributed.albedo, fh);
-      sp = iom.property(attributed.specular, fh);
-      s = iom.property(attributed.sggx, fh);
-      om.property(out->coverage, f) = iom.property(attributed.coverage, fh);
+  Rgb* oal = om.property(out->albedo).data_vector().data();
+  Rgb* osp = om.property(out->specular).data_vector().data();
+  Sggx* osg = om.property(out->sggx).data_vector().data();
+  float* ocov = om.property(out->coverage).data_vector().data();
+  int32_t* omat = om.property(out->material).data_vector().data();
+  const size_t nfo = om.n_faces();
+  for (size_t f = 0; f < nfo; ++f) {
+    const uint32_t F = rec.outFaceSource[f];
+    if (slot.empty() || slot[F] == kNoSlot) {
+      oal[f] = ial[F], osp[f] = isp[F], osg[f] = isg[F], ocov[f] = icov[F];
     } else {
       const double* d = &attrs[size_t(slot[F]) * kChannels];
-      for (int c = 0; c < 3; ++c) al[c] = float(d[c]), sp[c] = float(d[3 + c]);
-      om.property(out->coverage, f) = float(d[6]);
-      for (int c = 0; c < 6; ++c) s[c] = float(d[7 + c]);
+      for (int c = 0; c < 3; ++c) oal[f][c] = float(d[c]), osp[f][c] = float(d[3 + c]);
+      ocov[f] = float(d[6]);
+      for (int c = 0; c < 6; ++c) osg[f][c] = float(d[7 + c]);
     }
-    om.property(out->material, f) = iom.property(attributed.material, iom.face_handle(int(F)));
-    auto oh = om.halfedge_handle(f);
+    omat[f] = imat[F];
+    HH oh = om.halfedge_handle(FH(int(f)));
     for (int k = 0; k < 3; ++k) {
-      const uint32_t src = rec.outCornerSource[3 * size_t(f.idx()) + k];
-      auto ih = iom.halfedge_handle(iom.face_handle(int(src / 3)));
+      const uint32_t src = rec.outCornerSource[3 * f + k];
+      HH ih = iom.halfedge_handle(FH(int(src / 3)));
       for (uint32_t j = 0; j < src % 3; ++j) ih = iom.next_halfedge_handle(ih);
-      om.set_texcoord2D(oh, iom.texcoord2D(ih));
+      om.set_texcoord2D(oh, itc[ih.idx()]);
       oh = om.next_halfedge_handle(oh);
     }
   }
   return out;
+}
+}  // namespace
+
+std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
+  checkReplayInput(rec, attributed);
+  if (!(geometryHash(attributed) == rec.inGeometry))
+    throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
+                     attributed.sourceName);
+  return replayUnchecked(rec, attributed, intr);
+}
+
+std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr) {
+  checkReplayInput(rec, simplifiedInput);
+  return replayUnchecked(rec, simplifiedInput, intr);
 }
 
 }  // namespace simplify

@@ -126,6 +126,9 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
 // input) and returns the simplified mesh with pre-filtered attributes. Throws InputError if the
 // geometry does not match the record.
 std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr);
+// replayPrefilter for the very mesh `rec` was just computed from (the Simplify node, same object, not
+// modified in between): the same result without re-hashing the geometry (rec.inGeometry is its hash).
+std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr);
 
 Hash128 geometryHash(const Mesh& m);
 

@@ -10,7 +10,7 @@
 namespace lodgraph {
 
 voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, const FaceData* coverage,
-                                   const FaceData* select) {
+                                   const FaceData* select, std::shared_ptr<const alpha::AlphaMaps> maps) {
   const std::string where = mesh.sourceName.empty() ? std::string("mesh") : mesh.sourceName;
   const size_t nf = mesh.faceCount();
   if (coverage && (coverage->components != 1 || coverage->faceCount() != nf))
@@ -24,6 +24,8 @@ voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, con
   }
   voxel::TriangleSoup s;
   s.faceCount = nf;
+  const bool tex = maps && maps->size() > 0;
+  if (tex) s.alphaMaps = maps;
   s.positions.reserve(mesh.vertexCount());
   for (auto v : mesh.om.vertices()) {
     auto p = mesh.om.point(v);
@@ -39,11 +41,30 @@ voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, con
     if (!(c >= 0.f && c <= 1.f))
       throw InputError("face " + std::to_string(i) + " has coverage " + std::to_string(c) + " outside [0,1]", where);
     std::array<uint32_t, 3> t;
+    voxel::TexAlpha ta;
     int k = 0;
-    for (auto v : mesh.om.fv_range(f)) t[k++] = uint32_t(v.idx());
+    for (auto h : mesh.om.fh_range(f)) {  // the corners in fv_range order, with their UVs
+      if (k == 3) throw InputError("face " + std::to_string(i) + " is not a triangle", where);
+      t[k] = uint32_t(mesh.om.to_vertex_handle(h).idx());
+      const auto tc = mesh.om.texcoord2D(h);
+      ta.uv[2 * k] = tc[0];
+      ta.uv[2 * k + 1] = tc[1];
+      ++k;
+    }
+    if (k != 3) throw InputError("face " + std::to_string(i) + " is not a triangle", where);
     s.triangles.push_back(t);
     s.faceIds.push_back(uint32_t(i));
     s.coverage.push_back(c);
+    if (tex) {
+      const int mi = mesh.om.property(mesh.material, f);
+      ta.map = maps->mapOfMaterial(mi);
+      if (ta.map >= 0) {
+        const Material& mt = mesh.materials[size_t(mi)];
+        ta.opacity = mt.opacity;
+        ta.cutoff = mt.alphaCutoff >= 0 ? mt.alphaCutoff : -1.f;
+      }
+      s.texAlpha.push_back(ta);
+    }
   }
   return s;
 }
@@ -52,7 +73,7 @@ NodeType makeVoxelizeNodeType() {
   registerVoxelHitsType();
   NodeType t;
   t.name = "Voxelize";
-  t.version = 1;
+  t.version = 2;  // 2: param alpha (default coverage: the same records as version 1)
   t.category = "volume";
   t.doc =
       "Artifact-free voxelization by ray casting (paper Sec. 5.2-5.3, Algorithm 1). For every candidate voxel "
@@ -62,7 +83,10 @@ NodeType makeVoxelizeNodeType() {
       "coverage is a stochastic alpha test in an Embree filter (a face of coverage c stops a ray with probability "
       "c, decided by a counter-based random number of (voxel, ray, face)). Output: the replay record of per-voxel "
       "ray and hit counts and first-hit face histograms; VoxelAggregate turns it into Pocc, mean attributes and "
-      "density without casting rays. Deterministic for any thread count.";
+      "density without casting rays. With alpha = texture, faces whose material has an alpha map are instead alpha-tested "
+      "at the hit's UV against the map (the renderer's lookup; times the material opacity, MASK materials against "
+      "their cutoff), keeping the alpha detail inside a leaf quad and the correlation of quads sharing a mask. "
+      "Deterministic for any thread count.";
   t.inputs = {{"mesh", "Mesh", "Geometry to voxelize (positions and faces; macro flags for faces=sub_resolution).", false},
               {"coverage", "FaceData", "Per-face alpha coverage in [0,1] (FaceData \"coverage\" of the baking node). "
                                        "Unconnected: the mesh's coverage property.", true},
@@ -99,6 +123,16 @@ NodeType makeVoxelizeNodeType() {
                "random subset since rays are i.i.d.; Pocc still uses every ray; tested). N > 0 traces occlusion rays for "
                "all rays and closest-hit rays only for the subset (1.8-2.4x faster measured on the 280k-triangle oak). Default 0."),
   };
+  t.params.push_back(enumParam(
+      "alpha", "coverage", {"coverage", "texture"},
+      "Alpha test of partially covered faces: coverage = the per-face coverage c as a stop probability (the mean "
+      "alpha of the face: loses the alpha pattern inside a leaf quad and treats quads sharing a mask, e.g. crossed "
+      "leaf pairs, as independent); texture = for faces whose material has an alpha map, the map's alpha at the "
+      "hit's UV (bilinear, level 0, periodic; channel 3 of RGBA, 1 of 2-channel, else 0) times the material opacity, "
+      "as the stop probability of the same random number (MASK materials: stop iff alpha >= cutoff), other faces as "
+      "coverage. The cache key then covers the decoded alpha channels of those maps, not their colour channels, so a "
+      "colour-only texture edit keeps this node cached. The mesh must carry the UVs and materials (e.g. "
+      "ApplyCoverage of ReadMesh's mesh). Default coverage."));
   // Resource limit (issue #9): checked before anything is allocated.
   t.params.push_back(intParam(
       "max_voxels", 250000000, 1, 9007199254740991.0, "candidate voxels",
@@ -111,6 +145,14 @@ NodeType makeVoxelizeNodeType() {
         if (!x.is_number() || !std::isfinite(x.get<double>())) throw ParamError("origin", "must be three finite numbers");
     }
   };
+  // Texture alpha reads the alpha maps: their decoded alpha channels (not the files: a colour edit of an RGBA
+  // map leaves the key unchanged) are part of the key.
+  t.hashExtra = [](HashContext& h) {
+    if (!h.params().contains("alpha") || h.params().at("alpha").get<std::string>() != "texture") return;
+    Value v = h.inputValue("mesh");
+    if (!v) return;
+    for (const auto& f : alpha::alphaTextureFiles(*v.as<Mesh>())) h.addExternal("alpha channel " + f, alpha::alphaChannelHash(f));
+  };
   t.compute = [](ComputeContext& ctx) {
     auto mesh = ctx.requireInput<Mesh>("mesh");
     auto cov = ctx.input<FaceData>("coverage");
@@ -119,7 +161,9 @@ NodeType makeVoxelizeNodeType() {
     VoxelFaceSelection fsel = fs == "all" ? VoxelFaceSelection::All
                               : fs == "sub_resolution" ? VoxelFaceSelection::SubResolution
                                                        : VoxelFaceSelection::Select;
-    auto soup = buildVoxelSoup(*mesh, fsel, cov.get(), sel.get());
+    std::shared_ptr<const alpha::AlphaMaps> maps;
+    if (ctx.getString("alpha") == "texture") maps = std::make_shared<const alpha::AlphaMaps>(*mesh);
+    auto soup = buildVoxelSoup(*mesh, fsel, cov.get(), sel.get(), maps);
     voxel::VoxelizeParams p;
     p.voxelSize = ctx.getFloat("voxel_size");
     p.rays = int(ctx.getInt("rays"));

@@ -37,6 +37,27 @@ void alphaFilter(const RTCFilterFunctionNArguments* args) {
   }
 }
 
+// Texture alpha test (ray_voxelizer.hpp): the alpha map at the hit's UV times the material opacity; MASK
+// materials compare it with their cutoff, others use it as the stop probability of the same counter-based
+// uniform number of (voxel, ray, face) as the coverage test.
+void textureAlphaFilter(const RTCFilterFunctionNArguments* args) {
+  auto* scene = static_cast<const VoxelScene*>(args->geometryUserPtr);
+  auto* ctx = reinterpret_cast<const AlphaContext*>(args->context);
+  const alpha::AlphaMaps& maps = *scene->alphaMaps_;
+  for (unsigned i = 0; i < args->N; ++i) {
+    if (args->valid[i] != -1) continue;
+    const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+    const TexAlpha& ta = scene->texAlpha_[prim];
+    const float bu = RTCHitN_u(args->hit, args->N, i), bv = RTCHitN_v(args->hit, args->N, i), w0 = 1.f - bu - bv;
+    const float u = w0 * ta.uv[0] + bu * ta.uv[2] + bv * ta.uv[4];
+    const float v = w0 * ta.uv[1] + bu * ta.uv[3] + bv * ta.uv[5];
+    const float a = maps.lookup(ta.map, u, v, ctx->thr) * ta.opacity;
+    const bool accept = ta.cutoff >= 0.f ? a >= ta.cutoff
+                                         : alphaUniform(ctx->key, RTCRayN_id(args->ray, args->N, i), scene->texFace_[prim]) < a;
+    if (!accept) args->valid[i] = 0;
+  }
+}
+
 // Akenine-Möller triangle/box overlap (separating axis test), box given by centre and half size.
 bool triBoxOverlap(const std::array<double, 3>& c, double h, const std::array<double, 3>* tri) {
   using V = std::array<double, 3>;
@@ -254,13 +275,21 @@ VoxelScene::VoxelScene(const TriangleSoup& soup) {
   if (!device_) throw ComputeError("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   scene_ = rtcNewScene(device_);
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
-  std::vector<uint32_t> opaque, partial;
+  std::vector<uint32_t> opaque, partial, textured;
+  const bool anyTex = !soup.texAlpha.empty();
+  if (anyTex && (soup.texAlpha.size() != soup.triangles.size() || !soup.alphaMaps))
+    throw InputError("voxelize: texture alpha needs one record per triangle and the alpha maps");
   for (size_t t = 0; t < soup.triangles.size(); ++t) {
+    if (anyTex && soup.texAlpha[t].map >= 0) {
+      if (size_t(soup.texAlpha[t].map) >= soup.alphaMaps->size()) throw InputError("voxelize: alpha map index out of range");
+      textured.push_back(uint32_t(t));
+      continue;
+    }
     float c = soup.coverage.empty() ? 1.f : soup.coverage[t];
     if (!(c > 0.f)) continue;  // never hit (also drops NaN coverage; callers validate the range)
     (c >= 1.f ? opaque : partial).push_back(uint32_t(t));
   }
-  auto addGeom = [&](const std::vector<uint32_t>& tris, bool filter) -> unsigned {
+  auto addGeom = [&](const std::vector<uint32_t>& tris, RTCFilterFunctionN filter) -> unsigned {
     if (tris.empty()) return RTC_INVALID_GEOMETRY_ID;
     RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     // Each geometry gets its own compact vertex buffer (3 vertices per triangle; +1 float4 padding).
@@ -279,8 +308,8 @@ VoxelScene::VoxelScene(const TriangleSoup& soup) {
     vb[tris.size() * 9 + 0] = vb[tris.size() * 9 + 1] = vb[tris.size() * 9 + 2] = 0.f;
     if (filter) {
       rtcSetGeometryUserData(g, this);
-      rtcSetGeometryIntersectFilterFunction(g, alphaFilter);
-      rtcSetGeometryOccludedFilterFunction(g, alphaFilter);
+      rtcSetGeometryIntersectFilterFunction(g, filter);
+      rtcSetGeometryOccludedFilterFunction(g, filter);
     }
     rtcCommitGeometry(g);
     unsigned id = rtcAttachGeometry(scene_, g);
@@ -292,8 +321,14 @@ VoxelScene::VoxelScene(const TriangleSoup& soup) {
     partialFace_.push_back(soup.faceIds[t]);
     partialCoverage_.push_back(soup.coverage[t]);
   }
-  opaqueGeom_ = addGeom(opaque, false);
-  partialGeom_ = addGeom(partial, true);
+  for (uint32_t t : textured) {
+    texFace_.push_back(soup.faceIds[t]);
+    texAlpha_.push_back(soup.texAlpha[t]);
+  }
+  if (!textured.empty()) alphaMaps_ = soup.alphaMaps;
+  opaqueGeom_ = addGeom(opaque, nullptr);
+  partialGeom_ = addGeom(partial, alphaFilter);
+  texGeom_ = addGeom(textured, textureAlphaFilter);
   rtcCommitScene(scene_);
   if (rtcGetDeviceError(device_) != RTC_ERROR_NONE) throw ComputeError("Embree: scene build failed");
 }
@@ -313,7 +348,7 @@ std::vector<std::array<int32_t, 3>> candidateVoxels(const TriangleSoup& soup, do
   const double lim = 1.0e9;
   for (size_t t = 0; t < soup.triangles.size(); ++t) {
     if ((t & 16383) == 0) intr.checkpoint(0.05f * float(t) / float(std::max<size_t>(1, soup.triangles.size())));
-    if (!soup.coverage.empty() && !(soup.coverage[t] > 0.f)) continue;
+    if (!mayHit(soup, t)) continue;
     std::array<double, 3> tri[3];
     int lo[3], hi[3];
     for (int k = 0; k < 3; ++k)
@@ -365,7 +400,7 @@ struct ChunkOut {
 };
 
 void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_t vi, const VoxelizeParams& p,
-               std::vector<uint32_t>& scratch, ChunkOut& out) {
+               alpha::PerThread* thr, std::vector<uint32_t>& scratch, ChunkOut& out) {
   const double r = p.voxelSize;
   const uint64_t key = voxelKey(c, p.seed);
   const auto centre = voxelCentre(c, p.origin, r);
@@ -373,6 +408,7 @@ void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_
   AlphaContext ctx;
   rtcInitIntersectContext(&ctx.base);
   ctx.key = key;
+  ctx.thr = thr;
   uint32_t hits = 0;
   scratch.clear();
   const uint32_t attrLimit = p.attributeHits > 0 ? uint32_t(p.attributeHits) : UINT32_MAX;
@@ -459,7 +495,8 @@ void validateInputs(const TriangleSoup& soup, const VoxelizeParams& p) {
   if (!(p.voxelSize > 0) || !std::isfinite(p.voxelSize)) throw ParamError("voxel_size", "must be a finite value > 0");
   if (p.rays < 1 || p.rays > 65535) throw ParamError("rays", "must be in [1, 65535]");
   if (p.attributeHits < 0) throw ParamError("attribute_hits", "must be >= 0");
-  if (soup.faceIds.size() != soup.triangles.size() || (!soup.coverage.empty() && soup.coverage.size() != soup.triangles.size()))
+  if (soup.faceIds.size() != soup.triangles.size() || (!soup.coverage.empty() && soup.coverage.size() != soup.triangles.size()) ||
+      (!soup.texAlpha.empty() && soup.texAlpha.size() != soup.triangles.size()))
     throw InputError("voxelize: per-triangle arrays do not match the triangle count");
   for (const auto& t : soup.triangles)
     for (uint32_t v : t)
@@ -499,9 +536,11 @@ VoxelHits castVoxels(const VoxelScene& scene, const TriangleSoup& soup, const st
       ChunkOut& o = outs[ci - b0];
       std::vector<uint32_t> scratch;
       scratch.reserve(size_t(p.rays));
+      alpha::PerThread* thr = scene.textured() ? alpha::perThread() : nullptr;
       size_t v1 = std::min(cand.size(), (ci + 1) * kChunk);
-      for (size_t v = ci * kChunk; v < v1; ++v) castVoxel(scene, cand[v], uint32_t(v), p, scratch, o);
+      for (size_t v = ci * kChunk; v < v1; ++v) castVoxel(scene, cand[v], uint32_t(v), p, thr, scratch, o);
     });
+    if (scene.textured() && scene.alphaMaps()->failed()) throw InputError(scene.alphaMaps()->firstError());
     for (auto& o : outs) {
       size_t e = 0;
       for (size_t k = 0; k < o.voxel.size(); ++k) {

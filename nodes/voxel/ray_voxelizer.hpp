@@ -14,6 +14,11 @@
 // intersection filter accepts a candidate hit on face f for ray j of voxel v iff u(v, j, f) < c, with
 // u a counter-based uniform number of (voxel key, ray index, face id). Occlusion and closest-hit
 // queries therefore agree ray by ray, and a face of coverage c occludes with probability c.
+// Texture alpha (TriangleSoup::texAlpha): for a triangle whose material has an alpha map, c is instead
+// the map's alpha at the hit's UV times the material opacity (common/alpha_maps.hpp, the renderer's
+// lookup), and a MASK material (cutoff >= 0) accepts iff c >= cutoff. The alpha detail inside a leaf
+// quad is kept, and two quads with the same mask (crossed leaf pairs) occlude where the leaf is, not
+// as independent coverage-c faces.
 //
 // Determinism: every random number is a pure function (SplitMix64 finaliser of a counter) of the
 // seed, the voxel coordinate, the ray index and a stream position; voxels are processed in fixed
@@ -26,8 +31,14 @@
 #include <string>
 #include <vector>
 
+#include <memory>
+
 #include "lodgraph/interrupter.hpp"
 #include "voxel/voxel_hits.hpp"
+
+namespace lodgraph::alpha {
+class AlphaMaps;
+}
 
 namespace lodgraph::voxel {
 
@@ -55,15 +66,34 @@ struct VoxelizeParams {
   int attributeHits = 0;
 };
 
+// The texture alpha test of one triangle: map index into TriangleSoup::alphaMaps (-1: the triangle uses
+// its constant coverage), the material opacity multiplying the map, the MASK cutoff (< 0: stochastic)
+// and the corner UVs in the triangle's vertex order.
+struct TexAlpha {
+  int32_t map = -1;
+  float opacity = 1.f;
+  float cutoff = -1.f;
+  float uv[6] = {0, 0, 0, 0, 0, 0};
+};
+
 // Geometry to voxelize: float positions, triangles, the face id each triangle reports and its alpha
 // coverage in [0,1] (0: never hit, 1: opaque).
 struct TriangleSoup {
   std::vector<std::array<float, 3>> positions;
   std::vector<std::array<uint32_t, 3>> triangles;
   std::vector<uint32_t> faceIds;   // per triangle
-  std::vector<float> coverage;     // per triangle
+  std::vector<float> coverage;     // per triangle (ignored for texture-alpha triangles)
   uint64_t faceCount = 0;          // face count of the mesh the ids refer to
+  // Texture alpha: empty, or per triangle (map >= 0: alpha-tested at the hit UV against alphaMaps).
+  std::vector<TexAlpha> texAlpha;
+  std::shared_ptr<const alpha::AlphaMaps> alphaMaps;
 };
+
+// Whether triangle t can stop a ray at all (coverage > 0, or alpha-tested against a texture).
+inline bool mayHit(const TriangleSoup& s, size_t t) {
+  if (!s.texAlpha.empty() && s.texAlpha[t].map >= 0) return true;
+  return s.coverage.empty() || s.coverage[t] > 0.f;
+}
 
 // ---- counter-based random numbers --------------------------------------------------------------
 inline uint64_t mix64(uint64_t z) {

@@ -17,7 +17,7 @@ double candidateVoxelUpperBound(const TriangleSoup& soup, double r, const std::a
   double glo[3] = {inf, inf, inf}, ghi[3] = {-inf, -inf, -inf};
   bool any = false;
   for (size_t t = 0; t < soup.triangles.size(); ++t) {
-    if (!soup.coverage.empty() && !(soup.coverage[t] > 0.f)) continue;  // never hit: not enumerated
+    if (!mayHit(soup, t)) continue;  // never hit: not enumerated
     double p[3][3];
     for (int k = 0; k < 3; ++k)
       for (int a = 0; a < 3; ++a) {

@@ -111,7 +111,7 @@ struct Synthetic {
   test::TempDir dir;
   int W = 64, H = 64;
   std::vector<float> checker, gradient;
-  std::string checkerPath, gradientPath;
+  std::string checkerPath, gradientPath, checkerAlphaPath;
   Synthetic() {
     checker.resize(size_t(W) * H * 3);
     gradient.resize(size_t(W) * H * 3);
@@ -125,17 +125,24 @@ struct Synthetic {
     gradientPath = dir / "gradient.exr";
     writeImage(checkerPath, W, H, 3, checker);
     writeImage(gradientPath, W, H, 3, gradient);
+    std::vector<float> rgba(size_t(W) * H * 4, 1.f);
+    for (size_t i = 0; i < size_t(W) * H; ++i)
+      for (int c = 0; c < 3; ++c) rgba[i * 4 + c] = checker[i * 3 + c];
+    checkerAlphaPath = dir / "checker_alpha.exr";
+    writeImage(checkerAlphaPath, W, H, 4, rgba);
   }
 };
 
 }  // namespace
 
 TEST(Bake, CheckerMeanMatchesExactIntegralAndBeatsOneLookup) {
+  // Sampled path: the checker with an alpha channel (= 1) is unpremultiplied per sample, so it is sampled
+  // (an opaque RGB texture takes the exact path: ExactColourMeanIsTheTexelIntegralForAnySampleCount).
   Synthetic s;
   auto cfg = builtin();
   Material mat;
   mat.diffuse = {1, 1, 1};
-  mat.diffuseMap.path = s.checkerPath;
+  mat.diffuseMap.path = s.checkerAlphaPath;
   // Triangles of different sizes and orientations, some crossing the [0,1] border (periodic wrap).
   std::vector<std::array<Vec2f, 3>> tris = {
       {Vec2f(0.1f, 0.1f), Vec2f(0.37f, 0.12f), Vec2f(0.2f, 0.41f)},
@@ -163,6 +170,56 @@ TEST(Bake, CheckerMeanMatchesExactIntegralAndBeatsOneLookup) {
   }
   EXPECT_LT(worstN, worst1);
   std::cout << "checker: worst relative error, 1 lookup " << worst1 << ", 256 samples " << worstN << "\n";
+}
+
+// Exact path (opaque RGB diffuse map, no alpha source: every sample weighs the same): the albedo is the exact
+// area mean of the bilinear level-0 texture, the independent oracle's value, whatever the sample count, for
+// triangles of any size and orientation, crossing the [0,1] border, spanning several periods or a sub-texel
+// sliver; the specular map (another texture) likewise; opacity < 1 is the coverage.
+TEST(Bake, ExactColourMeanIsTheTexelIntegralForAnySampleCount) {
+  Synthetic s;
+  auto cfg = builtin();
+  Material mat;
+  mat.diffuse = {0.5f, 1, 1};
+  mat.specular = {1, 0.25f, 1};
+  mat.opacity = 0.7f;
+  mat.diffuseMap.path = s.checkerPath;
+  mat.specularMap.path = s.gradientPath;
+  const float t = 1.f / 64.f;
+  std::vector<std::array<Vec2f, 3>> tris = {
+      {Vec2f(0.1f, 0.1f), Vec2f(0.37f, 0.12f), Vec2f(0.2f, 0.41f)},
+      {Vec2f(0.8f, 0.7f), Vec2f(1.23f, 0.75f), Vec2f(0.95f, 1.1f)},
+      {Vec2f(-0.3f, 0.2f), Vec2f(0.05f, 0.26f), Vec2f(-0.1f, 0.5f)},
+      {Vec2f(0.5f, 0.5f), Vec2f(0.53f, 0.51f), Vec2f(0.51f, 0.55f)},
+      {Vec2f(-1.4f, -0.7f), Vec2f(1.9f, -0.2f), Vec2f(0.3f, 2.6f)},                          // several periods
+      {Vec2f(0.0625f, 0.125f), Vec2f(0.0625f + 0.3f * t, 0.125f + 0.1f * t), Vec2f(0.0625f + 0.1f * t, 0.125f + 0.4f * t)},
+      {Vec2f(0.2f, 0.3f), Vec2f(0.6f, 0.3f + 0.5f * t), Vec2f(0.9f, 0.3f + 0.2f * t)}};    // long sliver
+  Interrupter intr;
+  for (const auto& tr : tris) {
+    Mesh m = triangle(tr[0], tr[1], tr[2], mat);
+    for (int n : {1, 16, 256}) {
+      bake::BakeOptions o;
+      o.minSamples = o.maxSamples = n;
+      auto r = bake::bakeAttributes(m, *cfg, o, intr);
+      EXPECT_EQ(r.samples, uint64_t(n));
+      const Rgb al = r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0));
+      const Rgb sp = r.mesh.om.property(r.mesh.specular, TriMesh::FaceHandle(0));
+      for (int ch = 0; ch < 3; ++ch) {
+        const double d = exactMean(s.checker, s.W, s.H, 3, ch, tr[0], tr[1], tr[2]);
+        const double g = exactMean(s.gradient, s.W, s.H, 3, ch, tr[0], tr[1], tr[2]);
+        EXPECT_NEAR(al[ch], mat.diffuse[ch] * d, 2e-6) << "triangle " << tr[0] << " " << tr[1] << " " << tr[2] << ", " << n;
+        EXPECT_NEAR(sp[ch], mat.specular[ch] * g, 2e-6) << "triangle " << tr[0] << " " << tr[1] << " " << tr[2] << ", " << n;
+      }
+      EXPECT_EQ(r.coverage[0], 0.7f);
+    }
+  }
+  // A footprint of 2000 periods (128000 texels across) keeps the sampled path (bounded cost): the mean of
+  // the 0.1 / 0.9 checker, 0.5, within the sampling error.
+  Mesh huge = triangle(Vec2f(-1000.f, -1000.f), Vec2f(1000.f, -1000.f), Vec2f(0.f, 1000.f), mat);
+  bake::BakeOptions o;
+  o.minSamples = o.maxSamples = 256;
+  auto r = bake::bakeAttributes(huge, *cfg, o, intr);
+  EXPECT_NEAR(r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0))[0], 0.5f * 0.5f, 0.02f);
 }
 
 TEST(Bake, GradientMeanIsCentroidValueAndAdaptiveCountsFollowFootprint) {
@@ -203,7 +260,7 @@ TEST(Bake, SubTexelFaceWithOneSampleMatchesDenseBake) {
   auto cfg = builtin();
   Material mat;
   mat.diffuse = {1, 1, 1};
-  mat.diffuseMap.path = s.checkerPath;
+  mat.diffuseMap.path = s.checkerAlphaPath;  // sampled path (see CheckerMean...)
   Interrupter intr;
   const float t = 1.f / 64.f;  // one texel
   double worst = 0, mean = 0;

@@ -441,6 +441,32 @@ TEST(Engine, WideGraphsScheduleEveryNodeExactlyOnce) {
   }
 }
 
+TEST(Engine, ReadyNodesOnTheLongestPathStartFirst) {
+  // A chain c0 -> c1 -> c2 -> c3 and independent roots r0..r4, all roots ready at the start: on one thread
+  // each chain node, on the longest remaining path, starts before any of r0..r4; values are unaffected.
+  std::string text = R"({"version": 1, "nodes": {
+             "c0": {"type": "TestNumber", "params": {"value": 1}},
+             "c1": {"type": "TestAdd", "inputs": {"a": "c0.out"}},
+             "c2": {"type": "TestAdd", "params": {"scale": 2}, "inputs": {"a": "c1.out"}},
+             "c3": {"type": "TestAdd", "params": {"scale": 3}, "inputs": {"a": "c2.out"}})";
+  for (int i = 0; i < 5; ++i)
+    text += ",\"r" + std::to_string(i) + "\": {\"type\": \"TestNumber\", \"params\": {\"value\": " + std::to_string(10 + i) + "}}";
+  text += "}}";
+  Graph g = parseGraph(text, "");
+  RunOptions o;
+  o.threads = 1;
+  std::vector<std::string> started;
+  o.onEvent = [&](const RunEvent& ev) {
+    if (ev.kind == RunEvent::NodeStart) started.push_back(ev.node);
+  };
+  Engine e(g, o);
+  RunReport r = e.run();
+  ASSERT_EQ(r.computed(), 9);
+  ASSERT_EQ(started.size(), 9u);
+  EXPECT_EQ(std::vector<std::string>(started.begin(), started.begin() + 4), (std::vector<std::string>{"c0", "c1", "c2", "c3"}));
+  EXPECT_DOUBLE_EQ(e.output("c3", "out").as<Table>()->data["value"].get<double>(), 6.0);
+}
+
 // Per-item cache (ComputeContext::cachedItem): when a node recomputes, only the items whose keys
 // changed are computed again; the result equals a cold run; a corrupt item is a warning and is
 // recomputed; a memory-only run computes every item.

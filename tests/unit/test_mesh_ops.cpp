@@ -124,6 +124,23 @@ TEST(MeshOps, MergeIsAThenBWithShiftedMaterials) {
   for (auto f : a.om.faces()) expectSameFace(a, f, out, f, 0);
   for (auto f : b.om.faces())
     expectSameFace(b, f, out, TriMesh::FaceHandle(int(a.faceCount()) + f.idx()), int(a.materials.size()));
+  // a is copied exactly: its vertices in its order (an isolated vertex included) and each face's corners
+  // in the same order from the same first corner, so its bytes are a's.
+  Mesh ai = a;
+  const auto iso = ai.om.add_vertex({-7.0, 3.0, 2.0});
+  const Mesh outI = mergeMeshes(ai, b);
+  ASSERT_EQ(outI.vertexCount(), ai.vertexCount() + b.vertexCount());
+  EXPECT_EQ(outI.om.point(iso), OpenMesh::Vec3d(-7.0, 3.0, 2.0));
+  for (auto v : ai.om.vertices()) EXPECT_EQ(outI.om.point(v), ai.om.point(v));
+  for (auto f : ai.om.faces()) {
+    auto h = ai.om.halfedge_handle(f), g = outI.om.halfedge_handle(f);
+    for (int k = 0; k < 3; ++k, h = ai.om.next_halfedge_handle(h), g = outI.om.next_halfedge_handle(g)) {
+      EXPECT_EQ(ai.om.to_vertex_handle(h), outI.om.to_vertex_handle(g));
+      EXPECT_EQ(ai.om.texcoord2D(h), outI.om.texcoord2D(g));
+    }
+  }
+  for (auto f : b.om.faces())
+    expectSameFace(b, f, outI, TriMesh::FaceHandle(int(ai.faceCount()) + f.idx()), int(ai.materials.size()));
   // With an empty mesh on either side: a copy.
   const Mesh e;
   const Mesh left = mergeMeshes(e, b), right = mergeMeshes(a, e);

@@ -547,6 +547,77 @@ TEST(Simplify, ReplayEqualsRecompute) {
   EXPECT_ANY_THROW(deserializeCollapseRecord(rb));
 }
 
+// The collapse loop derives the locked vertices from its compact structure (boundary halfedges, no face)
+// instead of OpenMesh's per-vertex predicates: both must agree, on boundaries, a non-manifold vertex, an
+// isolated vertex and sub-resolution faces, and no locked vertex may move or disappear.
+TEST(Simplify, LockedVerticesAreOpenMeshBoundaryNonManifoldIsolatedOrSubResolution) {
+  Mesh m = makeGrid(40, 0.3, 31);
+  TriMesh& om = m.om;
+  // Non-manifold vertex: a triangle hanging from the middle of the bottom boundary (a second gap).
+  TriMesh::VertexHandle mid;
+  for (auto v : om.vertices())
+    if (std::abs(om.point(v)[0] - 0.5) < 1e-9 && om.point(v)[1] == 0.0) mid = v;
+  ASSERT_TRUE(mid.is_valid());
+  auto a = om.add_vertex(Vec3(0.45, -0.02, 0)), b = om.add_vertex(Vec3(0.55, -0.02, 0));
+  auto f = m.addTriangle(mid, b, a);
+  ASSERT_TRUE(f.is_valid());
+  om.property(m.macro, f) = 1;
+  om.add_vertex(Vec3(0.5, 0.5, 1.0));  // isolated
+  ASSERT_FALSE(om.is_manifold(mid));
+  for (auto F : om.faces()) {
+    const Vec3 c = om.calc_face_centroid(F);
+    if ((c - Vec3(0.7, 0.6, 0)).norm() < 0.1) om.property(m.macro, F) = 0;
+  }
+  std::vector<uint8_t> locked(om.n_vertices(), 0);
+  for (auto v : om.vertices()) locked[v.idx()] = om.is_boundary(v) || !om.is_manifold(v) || om.is_isolated(v);
+  for (auto F : om.faces())
+    if (!om.property(m.macro, F))
+      for (auto v : om.fv_range(F)) locked[v.idx()] = 1;
+  size_t nLocked = 0;
+  for (auto l : locked) nLocked += l;
+  auto s = run(m, 3.5 / 40, S::Placement::Qem);
+  ASSERT_GT(s.st.collapses, 300u);
+  EXPECT_EQ(s.st.lockedVertices, nLocked);
+  EXPECT_EQ(s.st.freeVertices, om.n_vertices() - nLocked);
+  for (auto& op : s.rec->ops) ASSERT_FALSE(locked[op.from]) << "locked vertex " << op.from << " collapsed";
+  for (auto v : om.vertices()) {
+    if (!locked[v.idx()]) continue;
+    const int32_t o = s.rec->vertexMap[v.idx()];
+    ASSERT_GE(o, 0);
+    EXPECT_EQ(s.mesh->om.point(TriMesh::VertexHandle(o)), om.point(v)) << "locked vertex " << v.idx() << " moved";
+  }
+}
+
+// The Simplify node replays over its own input without re-hashing it: same bytes as the checked replay.
+TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
+  Mesh m = makeSphere(4, 0.01, 20);
+  randomAttributes(m, 7);
+  Interrupter intr;
+  for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+    S::Options o;
+    o.resolution = 0.25;
+    o.placement = pl;
+    auto rec = S::simplifyMacroSurfaces(m, o, intr);
+    ASSERT_GT(rec->ops.size(), 1000u);
+    EXPECT_EQ(meshBytes(*S::replayPrefilterOnInput(*rec, m, intr)), meshBytes(*S::replayPrefilter(*rec, m, intr)));
+    Mesh other = makeSphere(3);
+    EXPECT_THROW(S::replayPrefilterOnInput(*rec, other, intr), InputError);
+  }
+  // No collapse at all (r below every edge): the output is the input's geometry and attributes.
+  S::Options o;
+  o.resolution = 1e-4;
+  auto rec = S::simplifyMacroSurfaces(m, o, intr);
+  ASSERT_EQ(rec->ops.size(), 0u);
+  auto out = S::replayPrefilter(*rec, m, intr);
+  ASSERT_EQ(out->om.n_faces(), m.om.n_faces());
+  for (auto F : m.om.faces()) {
+    const auto f = TriMesh::FaceHandle(rec->faceMap[F.idx()]);
+    ASSERT_EQ(out->om.property(out->albedo, f), m.om.property(m.albedo, F));
+    ASSERT_EQ(out->om.property(out->sggx, f), m.om.property(m.sggx, F));
+    ASSERT_EQ(out->om.property(out->coverage, f), m.om.property(m.coverage, F));
+  }
+}
+
 TEST(Simplify, BadParams) {
   Mesh m = makeSphere(1);
   Interrupter intr;
