@@ -564,13 +564,7 @@ class Simplifier {
   // they leave v, boundary edges also through the face where they enter v).
   template <class Fn>
   void forEachEdge(uint32_t v, Fn&& fn) const {
-    const uint32_t n = vf_.size(v);
-    const uint32_t* fs = vf_.data(v);
-    for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
-      fn(edgeOf_[nxt(hin)]);
-      if (opp_[hin] == kNone) fn(edgeOf_[hin]);
-    }
+    forEachEdgeOther(v, [&](uint32_t e, uint32_t) { fn(e); });
   }
   // As forEachEdge, with the edge's other endpoint: fn(edge, u).
   template <class Fn>
@@ -586,13 +580,7 @@ class Simplifier {
   // Calls fn(u) for every neighbour u of v (once per incident edge).
   template <class Fn>
   void forEachNeighbor(uint32_t v, Fn&& fn) const {
-    const uint32_t n = vf_.size(v);
-    const uint32_t* fs = vf_.data(v);
-    for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
-      fn(fv_[nxt(hin)]);
-      if (opp_[hin] == kNone) fn(fv_[prv(hin)]);
-    }
+    forEachEdgeOther(v, [&](uint32_t, uint32_t u) { fn(u); });
   }
 
   // Computes the placement and cost of collapsing e; stores them. +inf if e cannot be collapsed.
