@@ -98,6 +98,11 @@ set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVER
 
 add_library(lodgraph INTERFACE)
 target_link_libraries(lodgraph INTERFACE lodgraph_graph lodgraph_nodes)
+if(LODGRAPH_SANITIZE)
+  # Instrumented libraries need the sanitizer runtimes loaded first: consumers of an ASan + UBSan build
+  # (find_package(lodgraph) included) link them too.
+  target_link_options(lodgraph INTERFACE -fsanitize=address,undefined)
+endif()
 add_library(lodgraph::lodgraph ALIAS lodgraph)
 
 # --- cli/: the lodgraph executable -----------------------------------------------------------
