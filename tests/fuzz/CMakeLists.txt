@@ -36,7 +36,7 @@ endif()
 lodgraph_fuzz_target(fuzz_obj ${_nodes}/io/obj_reader.cpp ${_nodes}/io/mesh_soup.cpp)
 lodgraph_fuzz_target(fuzz_ply ${_nodes}/common/ply.cpp ${_nodes}/io/mesh_soup.cpp)
 lodgraph_fuzz_target(fuzz_cache_entry ${_nodes}/simplify/edge_collapse.cpp ${_nodes}/voxel/voxel_hits.cpp
-  ${_nodes}/render/render_core.cpp)
+  ${_nodes}/render/render_core.cpp ${_nodes}/common/alpha_maps.cpp)
 target_link_libraries(fuzz_cache_entry PRIVATE embree OpenImageIO::OpenImageIO)
 
 set(LODGRAPH_FUZZ_TARGETS fuzz_graph fuzz_obj fuzz_ply fuzz_cache_entry)
