@@ -442,15 +442,18 @@ TEST(Engine, WideGraphsScheduleEveryNodeExactlyOnce) {
 }
 
 TEST(Engine, ReadyNodesOnTheLongestPathStartFirst) {
-  // A chain c0 -> c1 -> c2 -> c3 and independent roots r0..r4, all roots ready at the start: on one thread
-  // each chain node, on the longest remaining path, starts before any of r0..r4; values are unaffected.
+  // A chain m0 -> m1 -> m2 -> m3 and independent roots a0 a1 a2 x0 x1, all roots ready at the start: on one
+  // thread each chain node on a strictly longer remaining path starts before any other root. Node order is
+  // a0 a1 a2 m0 .. x1 (sorted keys), so neither index / FIFO order (a0 first) nor LIFO order (x1 first)
+  // would pass; values are unaffected.
   std::string text = R"({"version": 1, "nodes": {
-             "c0": {"type": "TestNumber", "params": {"value": 1}},
-             "c1": {"type": "TestAdd", "inputs": {"a": "c0.out"}},
-             "c2": {"type": "TestAdd", "params": {"scale": 2}, "inputs": {"a": "c1.out"}},
-             "c3": {"type": "TestAdd", "params": {"scale": 3}, "inputs": {"a": "c2.out"}})";
+             "m0": {"type": "TestNumber", "params": {"value": 1}},
+             "m1": {"type": "TestAdd", "inputs": {"a": "m0.out"}},
+             "m2": {"type": "TestAdd", "params": {"scale": 2}, "inputs": {"a": "m1.out"}},
+             "m3": {"type": "TestAdd", "params": {"scale": 3}, "inputs": {"a": "m2.out"}})";
+  const char* roots[] = {"a0", "a1", "a2", "x0", "x1"};
   for (int i = 0; i < 5; ++i)
-    text += ",\"r" + std::to_string(i) + "\": {\"type\": \"TestNumber\", \"params\": {\"value\": " + std::to_string(10 + i) + "}}";
+    text += std::string(",\"") + roots[i] + "\": {\"type\": \"TestNumber\", \"params\": {\"value\": " + std::to_string(10 + i) + "}}";
   text += "}}";
   Graph g = parseGraph(text, "");
   RunOptions o;
@@ -463,8 +466,10 @@ TEST(Engine, ReadyNodesOnTheLongestPathStartFirst) {
   RunReport r = e.run();
   ASSERT_EQ(r.computed(), 9);
   ASSERT_EQ(started.size(), 9u);
-  EXPECT_EQ(std::vector<std::string>(started.begin(), started.begin() + 4), (std::vector<std::string>{"c0", "c1", "c2", "c3"}));
-  EXPECT_DOUBLE_EQ(e.output("c3", "out").as<Table>()->data["value"].get<double>(), 6.0);
+  // m0, m1, m2 have remaining paths of 4, 3, 2 nodes against 1 for every other ready node (m3 then ties with
+  // the roots, and ties go by node order).
+  EXPECT_EQ(std::vector<std::string>(started.begin(), started.begin() + 3), (std::vector<std::string>{"m0", "m1", "m2"}));
+  EXPECT_DOUBLE_EQ(e.output("m3", "out").as<Table>()->data["value"].get<double>(), 6.0);
 }
 
 // Per-item cache (ComputeContext::cachedItem): when a node recomputes, only the items whose keys
