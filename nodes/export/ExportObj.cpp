@@ -12,14 +12,18 @@ namespace lodgraph {
 NodeType makeExportObjNodeType() {
   NodeType t;
   t.name = "ExportObj";
-  t.version = 1;
+  t.version = 2;
   t.category = "export";
   t.doc = "Writes a mesh as Wavefront OBJ + MTL for quick viewing. OBJ cannot carry per-face colours, so faces are "
           "grouped into one material per distinct quantized albedo: the per-face albedo (linear, working colour "
           "space) is sRGB-encoded and quantized to `albedo_levels` steps per channel; material a_RRGGBB has Kd = the "
           "step's linear value, Ks = the mean specular albedo and d = the mean coverage of its faces. Vertex and face "
-          "order are the mesh's (face i of the OBJ is face i of the PLY and of manifest.json). No UVs: the "
-          "reflectance is baked per face. The MTL is written next to the OBJ with the same stem.";
+          "order are the mesh's (face i of the OBJ is face i of the PLY and of manifest.json). The reflectance is "
+          "baked per face. Cut-outs (default): a face whose material has an alpha map (alpha-textured leaf cards) keeps "
+          "its cut-out instead of the per-face coverage: the OBJ gets its corners' UVs (vt, f v/vt) and its material "
+          "a_RRGGBB_<k> (k = the input material's index) has map_d = the alpha map (relative to the OBJ's folder when "
+          "possible) and d = the material's opacity, so the LoD mesh renders with the same alpha test as the "
+          "reference (what `lodgraph eval` measures). The MTL is written next to the OBJ with the same stem.";
   t.inputs = {{"mesh", "Mesh", "mesh with per-face albedo, specular and coverage"}};
   t.outputs = {{"files", "Files", "the .obj and .mtl files"}};
   t.params = {
@@ -27,6 +31,19 @@ NodeType makeExportObjNodeType() {
       intParam("albedo_levels", 32, 2, 256, "steps per channel",
                "Quantization of the sRGB-encoded albedo per channel (bounds the number of materials to levels^3). "
                "Default 32 (at most 1/62 sRGB error per channel)."),
+      enumParam("cutouts", "alpha_maps", {"alpha_maps", "coverage"},
+                "alpha_maps: faces with an alpha-mapped material keep their UVs and the alpha map (map_d); coverage: "
+                "every face is drawn with its per-face coverage as d (no UVs, no textures referenced). Default "
+                "alpha_maps."),
+  };
+  // The MTL names alpha maps relative to the OBJ's folder: the absolute folder is part of the output.
+  t.hashExtra = [](HashContext& h) {
+    if (h.params().value("cutouts", std::string("alpha_maps")) != "alpha_maps") return;
+    const std::string dir = std::filesystem::absolute(std::filesystem::path(h.params().at("path").get<std::string>()))
+                                .parent_path()
+                                .lexically_normal()
+                                .string();
+    h.addExternal("obj folder", hashBytes(dir));
   };
   t.compute = [](ComputeContext& ctx) {
     auto mesh = ctx.requireInput<Mesh>("mesh");
@@ -34,8 +51,11 @@ NodeType makeExportObjNodeType() {
     std::filesystem::path mtl = obj;
     mtl.replace_extension(".mtl");
     if (mtl == obj) throw ParamError("path", "must not end in .mtl");
-    auto files = lodexport::writeObj(*mesh, mtl.filename().string(), int(ctx.getInt("albedo_levels")));
-    ctx.log().info(std::to_string(mesh->faceCount()) + " triangles, " + std::to_string(files.materials) + " materials");
+    lodexport::ObjCutouts cut{std::filesystem::absolute(obj).parent_path().lexically_normal().string()};
+    const bool cutouts = ctx.getString("cutouts") == "alpha_maps";
+    auto files = lodexport::writeObj(*mesh, mtl.filename().string(), int(ctx.getInt("albedo_levels")), cutouts ? &cut : nullptr);
+    ctx.log().info(std::to_string(mesh->faceCount()) + " triangles (" + std::to_string(files.cutoutFaces) + " with cut-outs), " +
+                   std::to_string(files.materials) + " materials");
     auto fs = std::make_shared<FileSet>();
     fs->files.push_back({obj.string(), std::move(files.obj)});
     fs->files.push_back({mtl.string(), std::move(files.mtl)});

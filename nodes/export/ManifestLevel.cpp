@@ -3,6 +3,7 @@
 // compact storage accounting. Conventions: lod_export.hpp.
 #include "export/ManifestLevel.hpp"
 
+#include <algorithm>
 #include <filesystem>
 
 #include "export/lod_export.hpp"
@@ -37,14 +38,14 @@ NodeType makeManifestLevelNodeType() {
   registerCollapseRecordType();
   NodeType t;
   t.name = "ManifestLevel";
-  t.version = 1;
+  t.version = 2;
   t.category = "export";
   t.doc =
       "Appends level `lod` to the LoD chain's manifest (a fold along the repeat block: `previous` is the manifest so "
       "far, or at level 0 any table describing the input, e.g. ReadMesh.stats, kept as `input_stats`). The level "
       "entry holds the resolution, triangle/vertex/voxel counts, bytes on disk per file (from the export nodes' "
       "files), the compact accounting of Fig. 12 (voxels: 16 bytes + index bytes; mesh: 12 bytes/vertex + 28 "
-      "bytes/triangle), the working colour space, the classification/simplification/voxel statistics, and the "
+      "bytes/triangle), the cut-out triangles (material with an alpha map) and their alpha maps, the working colour space, the classification/simplification/voxel statistics, and the "
       "transition from the previous level (Sec. 6.2): vertex_map (previous LoD vertex -> this LoD vertex, -1 if "
       "only used by fading faces), parent_faces (this LoD face -> previous LoD face), fade_faces and fade_sources "
       "(previous-LoD faces voxelized from this level on, by index and by input `source` id) and the voxel grid "
@@ -154,6 +155,22 @@ NodeType makeManifestLevelNodeType() {
                    {"obj_files", filesJson(obj.get())},
                    {"bytes_on_disk", filesBytes(ply.get())},
                    {"compact_bytes", lodexport::compactMeshBytes(nv, nf)}};
+    {
+      // Cut-outs: faces whose material has an alpha map (ExportObj keeps their UVs and the map).
+      size_t cut = 0;
+      std::vector<std::string> maps;
+      for (auto f : mesh->om.faces()) {
+        const int32_t mi = mesh->om.property(mesh->material, f);
+        if (mi < 0 || size_t(mi) >= mesh->materials.size()) continue;
+        const std::string& p = mesh->materials[size_t(mi)].alphaMap.path;
+        if (p.empty()) continue;
+        ++cut;
+        if (std::find(maps.begin(), maps.end(), p) == maps.end()) maps.push_back(p);
+      }
+      std::sort(maps.begin(), maps.end());
+      lvl["mesh"]["cutout_triangles"] = cut;
+      lvl["mesh"]["alpha_maps"] = maps;
+    }
     const size_t voxels = vstats->data.value("voxels", size_t(0));
     lvl["voxels"] = {{"count", voxels},
                      {"voxel_size", vs},

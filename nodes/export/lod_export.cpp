@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 
 #include "lodgraph/error.hpp"
@@ -54,23 +55,34 @@ void appendf(std::string& s, const char* fmt, double a, double b, double c) {
 
 }  // namespace
 
-ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
+ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, const ObjCutouts* cutouts) {
   if (levels < 2 || levels > 256) throw ParamError("albedo_levels", "must be in [2, 256]");
+  // A face keeps its cut-out if its material has an alpha map (cut-out mode only).
+  auto cutoutMaterial = [&](TriMesh::FaceHandle f) -> int {
+    if (!cutouts) return -1;
+    const int32_t mi = m.om.property(m.material, f);
+    if (mi < 0 || size_t(mi) >= m.materials.size() || m.materials[size_t(mi)].alphaMap.path.empty()) return -1;
+    return mi;
+  };
   struct Group {
     std::array<int, 3> q;
+    int material;  // -1: per-face coverage; else the cut-out material
     double spec[3] = {0, 0, 0};
     double coverage = 0;
     size_t faces = 0;
   };
   std::vector<Group> groups;
-  std::map<std::array<int, 3>, size_t> index;
+  std::map<std::pair<std::array<int, 3>, int>, size_t> index;
   std::vector<uint32_t> faceGroup(m.faceCount());
+  ObjFiles out;
   for (auto f : m.om.faces()) {
     const Rgb& a = m.om.property(m.albedo, f);
     std::array<int, 3> q;
     for (int c = 0; c < 3; ++c) q[c] = int(std::lround(srgbEncode(a[c]) * float(levels - 1)));
-    auto [it, added] = index.emplace(q, groups.size());
-    if (added) groups.push_back({q});
+    const int cm = cutoutMaterial(f);
+    if (cm >= 0) ++out.cutoutFaces;
+    auto [it, added] = index.emplace(std::make_pair(q, cm), groups.size());
+    if (added) groups.push_back({q, cm});
     Group& g = groups[it->second];
     const Rgb& s = m.om.property(m.specular, f);
     for (int c = 0; c < 3; ++c) g.spec[c] += s[c];
@@ -79,17 +91,32 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
     faceGroup[size_t(f.idx())] = uint32_t(it->second);
   }
   auto name = [&](const Group& g) {
-    char buf[16];
+    char buf[32];
     int c[3];
     for (int i = 0; i < 3; ++i) c[i] = int(std::lround(double(g.q[i]) * 255.0 / double(levels - 1)));
-    std::snprintf(buf, sizeof buf, "a_%02x%02x%02x", c[0], c[1], c[2]);
+    if (g.material < 0)
+      std::snprintf(buf, sizeof buf, "a_%02x%02x%02x", c[0], c[1], c[2]);
+    else
+      std::snprintf(buf, sizeof buf, "a_%02x%02x%02x_%d", c[0], c[1], c[2], g.material);
     return std::string(buf);
   };
-  ObjFiles out;
+  // The alpha map's path as written into the MTL: relative to the OBJ's folder when both are absolute.
+  auto mapPath = [&](const std::string& p) {
+    namespace fs = std::filesystem;
+    fs::path tp(p);
+    if (cutouts && !cutouts->relativeTo.empty() && tp.is_absolute()) {
+      fs::path rel = tp.lexically_normal().lexically_relative(fs::path(cutouts->relativeTo).lexically_normal());
+      if (!rel.empty() && !rel.has_root_path()) return rel.generic_string();
+    }
+    return tp.generic_string();
+  };
   out.materials = groups.size();
   std::string& mtl = out.mtl;
   mtl = "# lodgraph ExportObj: one material per quantized albedo (" + std::to_string(levels) +
         " sRGB steps per channel); Kd/Ks linear in working colour space " + (m.colorSpace.empty() ? std::string("(unknown)") : m.colorSpace) + "\n";
+  if (out.cutoutFaces)
+    mtl += "# materials a_RRGGBB_<k> keep the cut-out of the input material k: map_d is its alpha map (alpha channel), "
+           "d its opacity\n";
   for (const Group& g : groups) {
     mtl += "\nnewmtl " + name(g) + "\n";
     float kd[3];
@@ -97,16 +124,32 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
     appendf(mtl, "Kd %.6g %.6g %.6g\n", kd[0], kd[1], kd[2]);
     const double n = double(g.faces);
     appendf(mtl, "Ks %.6g %.6g %.6g\n", g.spec[0] / n, g.spec[1] / n, g.spec[2] / n);
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "d %.6g\nillum 2\n", g.coverage / n);
-    mtl += buf;
+    char buf[96];
+    if (g.material < 0) {
+      std::snprintf(buf, sizeof buf, "d %.6g\nillum 2\n", g.coverage / n);
+      mtl += buf;
+    } else {
+      const Material& mat = m.materials[size_t(g.material)];
+      if (mat.alphaCutoff >= 0) {
+        std::snprintf(buf, sizeof buf, "# alpha-tested at cutoff %.6g (input material '", double(mat.alphaCutoff));
+        mtl += buf + mat.name + "')\n";
+      } else {
+        mtl += "# alpha-blended (input material '" + mat.name + "')\n";
+      }
+      std::snprintf(buf, sizeof buf, "d %.6g\nillum 2\n", double(mat.opacity));
+      mtl += buf;
+      mtl += "map_d " + mapPath(mat.alphaMap.path) + "\n";
+      out.alphaMaps.push_back(mat.alphaMap.path);
+    }
   }
+  std::sort(out.alphaMaps.begin(), out.alphaMaps.end());
+  out.alphaMaps.erase(std::unique(out.alphaMaps.begin(), out.alphaMaps.end()), out.alphaMaps.end());
   std::string& obj = out.obj;
   obj.reserve(m.vertexCount() * 40 + m.faceCount() * 30);
   obj = "# lodgraph ExportObj: " + std::to_string(m.vertexCount()) + " vertices, " + std::to_string(m.faceCount()) +
         " triangles, faces in the order of the LoD's PLY\nmtllib " + mtlFileName + "\n";
   // std::to_chars(general, 9) prints exactly what printf("%.9g") prints, several times faster.
-  char buf[160];
+  char buf[200];
   for (auto v : m.om.vertices()) {
     const auto& p = m.om.point(v);
     char* e = buf;
@@ -118,6 +161,33 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
     *e++ = '\n';
     obj.append(buf, size_t(e - buf));
   }
+  // Texture coordinates of the cut-out faces' corners, deduplicated by value in first-use order.
+  std::vector<uint32_t> cornerVt;  // 3 per face (0: none), 1-based vt index
+  if (out.cutoutFaces) {
+    cornerVt.assign(3 * m.faceCount(), 0);
+    std::map<std::pair<float, float>, uint32_t> vtIndex;
+    for (auto f : m.om.faces()) {
+      if (groups[faceGroup[size_t(f.idx())]].material < 0) continue;
+      int k = 0;
+      for (auto h : m.om.fh_range(f)) {
+        const auto tc = m.om.texcoord2D(h);
+        auto [it, added] = vtIndex.emplace(std::make_pair(tc[0], tc[1]), uint32_t(vtIndex.size() + 1));
+        if (added) {
+          char* e = buf;
+          *e++ = 'v';
+          *e++ = 't';
+          for (int c = 0; c < 2; ++c) {
+            *e++ = ' ';
+            e = std::to_chars(e, buf + sizeof buf, tc[c], std::chars_format::general, 9).ptr;
+          }
+          *e++ = '\n';
+          obj.append(buf, size_t(e - buf));
+        }
+        if (k < 3) cornerVt[3 * size_t(f.idx()) + size_t(k)] = it->second;
+        ++k;
+      }
+    }
+  }
   int64_t current = -1;
   for (auto f : m.om.faces()) {
     const uint32_t g = faceGroup[size_t(f.idx())];
@@ -125,11 +195,18 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels) {
       obj += "usemtl " + name(groups[g]) + "\n";
       current = g;
     }
+    const bool withVt = groups[g].material >= 0;
     char* e = buf;
     *e++ = 'f';
+    int k = 0;
     for (auto v : m.om.fv_range(f)) {
       *e++ = ' ';
       e = std::to_chars(e, buf + sizeof buf, v.idx() + 1).ptr;
+      if (withVt && k < 3) {
+        *e++ = '/';
+        e = std::to_chars(e, buf + sizeof buf, cornerVt[3 * size_t(f.idx()) + size_t(k)]).ptr;
+      }
+      ++k;
     }
     *e++ = '\n';
     obj.append(buf, size_t(e - buf));

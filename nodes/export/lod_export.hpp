@@ -46,10 +46,22 @@ std::vector<int32_t> subsetVertexMap(const Mesh& full, const std::vector<uint8_t
 // the step's linear value, Ks = the mean specular albedo of its faces, d = their mean coverage. Faces keep the
 // mesh's face order (so face indices of the OBJ equal those of the PLY and of the manifest); vertices keep
 // theirs. Deterministic text ("%.9g").
+//
+// Cut-outs (cutouts != nullptr): a face whose material has an alpha map keeps its cut-out instead of the
+// per-face coverage: it gets its corners' UVs (`vt`, deduplicated in first-use order, `f v/vt`) and the
+// material "a_RRGGBB_<k>" (k = the material's index in the mesh) with `map_d` = the alpha map, written
+// relative to cutouts->relativeTo when that gives a path without a root (else as stored), and d = the
+// material's opacity. The alpha map is read the same way as by BakeAttributes and the renderer (alpha
+// channel of an RGBA / grey-alpha map); a MASK cutoff is noted in a comment (MTL has no keyword for it).
+struct ObjCutouts {
+  std::string relativeTo;  // directory of the OBJ (absolute); empty: texture paths as stored
+};
 struct ObjFiles {
   std::string obj, mtl;
   size_t materials = 0;
+  size_t cutoutFaces = 0;  // faces written with UVs and an alpha map
+  std::vector<std::string> alphaMaps;  // the alpha maps referenced (as stored in the mesh, sorted, unique)
 };
-ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels);
+ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, const ObjCutouts* cutouts = nullptr);
 
 }  // namespace lodgraph::lodexport

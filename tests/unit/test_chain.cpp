@@ -529,14 +529,15 @@ TEST_F(ChainOutputs, ManifestValidatesAgainstTheSchema) {
   EXPECT_NE(errors(bad), "");
 }
 
-// ExportObj: the OBJ has the LoD's vertices and faces in order, one material per quantized albedo.
+// ExportObj: the OBJ has the LoD's vertices and faces in order, one material per quantized albedo; exactly the
+// alpha-mapped faces carry UVs (their cut-outs), and the manifest counts them.
 TEST_F(ChainOutputs, ObjMatchesTheLodMesh) {
   for (int k = 0; k < kLevels; ++k) {
     auto cur = run_->out<Mesh>(lod(k, "macro_attr"), "mesh");
     std::istringstream obj(slurp(chain_->out + "/lod" + std::to_string(k) + ".obj"));
     std::string mtl = slurp(chain_->out + "/lod" + std::to_string(k) + ".mtl");
     std::string line;
-    size_t v = 0, f = 0;
+    size_t v = 0, f = 0, cutouts = 0;
     std::set<std::string> used;
     while (std::getline(obj, line)) {
       std::istringstream ls(line);
@@ -549,8 +550,16 @@ TEST_F(ChainOutputs, ObjMatchesTheLodMesh) {
         EXPECT_NEAR(x, p[0], 1e-6 * (1 + std::abs(p[0])));
         EXPECT_NEAR(z, p[2], 1e-6 * (1 + std::abs(p[2])));
       } else if (tag == "f") {
-        std::vector<int> a(3);
-        ls >> a[0] >> a[1] >> a[2];
+        std::vector<int> a;
+        bool withVt = false;
+        for (std::string tok; ls >> tok;) {  // v or v/vt
+          a.push_back(std::stoi(tok.substr(0, tok.find('/'))));
+          withVt = withVt || tok.find('/') != std::string::npos;
+        }
+        const int32_t mi = cur->om.property(cur->material, TriMesh::FaceHandle(int(f)));
+        const bool cutout = mi >= 0 && size_t(mi) < cur->materials.size() && !cur->materials[size_t(mi)].alphaMap.path.empty();
+        EXPECT_EQ(withVt, cutout) << "face " << f << ": UVs exactly on the alpha-mapped faces";
+        cutouts += cutout;
         std::vector<int> b;
         for (auto vh : cur->om.fv_range(TriMesh::FaceHandle(int(f)))) b.push_back(vh.idx() + 1);
         EXPECT_EQ(a, b);
@@ -565,5 +574,6 @@ TEST_F(ChainOutputs, ObjMatchesTheLodMesh) {
     EXPECT_EQ(v, cur->vertexCount());
     EXPECT_EQ(f, cur->faceCount());
     EXPECT_GE(used.size(), 1u);
+    EXPECT_EQ(size_t((*manifest_)["levels"][k]["mesh"]["cutout_triangles"]), cutouts) << "lod" << k;
   }
 }
