@@ -15,7 +15,35 @@ namespace lodgraph {
 
 namespace {
 constexpr uint32_t kRecordFormat = 1;
-using Vec3 = OpenMesh::Vec3d;
+// Plain 3-vector of the collapse loop. OpenMesh's VectorT (std::array + std::transform/accumulate) left
+// stack round trips in the hot loops at -O2 (perf: ~25% of the loop); these operators evaluate the very
+// same expressions in the same order (a+b componentwise, dot = (x*x' + y*y') + z*z', cross as OpenMesh's
+// operator%), so the results are bit-identical.
+struct Vec3 {
+  double v[3];
+  Vec3() = default;
+  constexpr Vec3(double x, double y, double z) : v{x, y, z} {}
+  Vec3(const OpenMesh::Vec3d& o) : v{o[0], o[1], o[2]} {}  // NOLINT: implicit at the OpenMesh boundary
+  operator OpenMesh::Vec3d() const { return OpenMesh::Vec3d(v[0], v[1], v[2]); }
+  double& operator[](int i) { return v[i]; }
+  double operator[](int i) const { return v[i]; }
+  Vec3& operator+=(const Vec3& o) { v[0] += o.v[0], v[1] += o.v[1], v[2] += o.v[2]; return *this; }
+  Vec3& operator-=(const Vec3& o) { v[0] -= o.v[0], v[1] -= o.v[1], v[2] -= o.v[2]; return *this; }
+  Vec3& operator*=(double s) { v[0] *= s, v[1] *= s, v[2] *= s; return *this; }
+  Vec3& operator/=(double s) { v[0] /= s, v[1] /= s, v[2] /= s; return *this; }
+  Vec3 operator+(const Vec3& o) const { return {v[0] + o.v[0], v[1] + o.v[1], v[2] + o.v[2]}; }
+  Vec3 operator-(const Vec3& o) const { return {v[0] - o.v[0], v[1] - o.v[1], v[2] - o.v[2]}; }
+  Vec3 operator-() const { return {-v[0], -v[1], -v[2]}; }
+  Vec3 operator*(double s) const { return {v[0] * s, v[1] * s, v[2] * s}; }
+  bool operator==(const Vec3& o) const { return v[0] == o.v[0] && v[1] == o.v[1] && v[2] == o.v[2]; }
+  double sqrnorm() const { return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]; }
+  double norm() const { return std::sqrt(sqrnorm()); }
+};
+inline Vec3 operator*(double s, const Vec3& a) { return a * s; }
+inline double dot(const Vec3& a, const Vec3& b) { return a.v[0] * b.v[0] + a.v[1] * b.v[1] + a.v[2] * b.v[2]; }
+inline Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a.v[1] * b.v[2] - a.v[2] * b.v[1], a.v[2] * b.v[0] - a.v[0] * b.v[2], a.v[0] * b.v[1] - a.v[1] * b.v[0]};
+}
 using VH = TriMesh::VertexHandle;
 using FH = TriMesh::FaceHandle;
 using HH = TriMesh::HalfedgeHandle;
@@ -109,7 +137,7 @@ Hash128 geometryHash(const Mesh& m) {
   const TriMesh& om = m.om;
   Hasher h;
   h.add(uint64_t(om.n_vertices()));
-  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(Vec3));
+  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
   // Face corners (to-vertex of the face's halfedge and of its two successors) of the non-deleted faces,
   // streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
   const size_t nf = om.n_faces();
@@ -237,18 +265,28 @@ struct Quadric {
   }
 };
 
-// Solves the symmetric 3x3 system H x = r by cofactors. Returns false if H is (near) singular.
-bool solveSym3(double h00, double h01, double h02, double h11, double h12, double h22, const Vec3& r, Vec3& x) {
-  const double c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
-  const double det = h00 * c00 + h01 * c01 + h02 * c02;
-  const double scale = std::abs(h00) + std::abs(h11) + std::abs(h22);
-  if (!(std::abs(det) > 1e-14 * scale * scale * scale)) return false;
-  const double c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
-  const double inv = 1.0 / det;
-  x = Vec3((c00 * r[0] + c01 * r[1] + c02 * r[2]) * inv, (c01 * r[0] + c11 * r[1] + c12 * r[2]) * inv,
-           (c02 * r[0] + c12 * r[1] + c22 * r[2]) * inv);
-  return std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
-}
+// Symmetric 3x3 system H x = r solved by cofactors; the cofactors are computed once per H (placement solves
+// two right-hand sides with the same H). ok == false if H is (near) singular.
+struct Sym3Solver {
+  double c00, c01, c02, c11 = 0, c12 = 0, c22 = 0, inv = 0;
+  bool ok;
+  Sym3Solver(double h00, double h01, double h02, double h11, double h12, double h22) {
+    c00 = h11 * h22 - h12 * h12, c01 = h02 * h12 - h01 * h22, c02 = h01 * h12 - h02 * h11;
+    const double det = h00 * c00 + h01 * c01 + h02 * c02;
+    const double scale = std::abs(h00) + std::abs(h11) + std::abs(h22);
+    ok = std::abs(det) > 1e-14 * scale * scale * scale;
+    if (!ok) return;
+    c11 = h00 * h22 - h02 * h02, c12 = h01 * h02 - h00 * h12, c22 = h00 * h11 - h01 * h01;
+    inv = 1.0 / det;
+  }
+  // false if singular or the solution is not finite.
+  bool solve(const Vec3& r, Vec3& x) const {
+    if (!ok) return false;
+    x = Vec3((c00 * r[0] + c01 * r[1] + c02 * r[2]) * inv, (c01 * r[0] + c11 * r[1] + c12 * r[2]) * inv,
+             (c02 * r[0] + c12 * r[1] + c22 * r[2]) * inv);
+    return std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]);
+  }
+};
 
 // Indexed 4-ary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
 // entries); ties are broken by the edge id, so the order is a strict total order (deterministic, and
@@ -362,8 +400,10 @@ struct VolumeSums {
 // Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse
 // machinery, which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and
 // comes from corner k+2 (the corner order of the input's halfedge_handle(f), so output corners keep the
-// input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). Edge ids are the input's
-// OpenMesh edge indices; a collapse merges two pairs of edges and the edge incident to `to` keeps its id.
+// input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). It holds the active region
+// only (free vertices, their neighbours, the faces touching them), with local vertex / face / edge ids in
+// input order: edge ids rank as the input's OpenMesh edge indices (the tie break); a collapse merges two
+// pairs of edges and the edge incident to `to` keeps its id.
 // Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of non-manifold
 // (locked) vertices enumerable too.
 constexpr uint32_t kNone = 0xffffffffu;
@@ -456,10 +496,12 @@ class Simplifier {
     }
   }
 
-  std::vector<int32_t> parent;  // collapsed vertex -> the vertex it merged into (-1: alive)
-  std::vector<Vec3> P_;         // current positions
-  std::vector<uint32_t> fv_;    // halfedge/corner 3f+k -> vertex
+  // Results in input numbering (after run()): the vertex each collapsed vertex merged into (-1: alive), the
+  // surviving faces and their current corners, and the current positions (outPos).
+  std::vector<int32_t> parent;
   std::vector<uint8_t> faceAlive_;
+  std::vector<uint32_t> gfv_;  // input face corner 3F+k -> input vertex
+  Vec3 outPos(uint32_t v) const { return vLocal_[v] != kNone ? P_[vLocal_[v]] : Vec3(iom_.point(VH(int(v)))); }
 
  private:
   const Vec3& P(uint32_t v) const { return P_[v]; }
@@ -468,71 +510,130 @@ class Simplifier {
     return c[0] == v ? 0 : c[1] == v ? 1 : 2;
   }
 
+  // The loop works on the active region only: the free vertices and their neighbours (V1), every face
+  // touching V1 (F1) and the corners of F1, renumbered in input order (local ids; edges too, so edge-id tie
+  // breaks keep their order). Nothing outside can change or matter: a face with no V1 corner has three
+  // locked corners, is never deleted nor moved, and its edges are never collapsible; the neighbours of a
+  // free vertex stay in V1 after any collapse; every one-ring the loop reads for a decision (those of the
+  // free vertices and of their neighbours) is complete in F1 (corners of F1 outside V1 have partial lists:
+  // only walked to flag edges, whose missing ones are outside F1 and never collapsible). On the eztree oaks
+  // ~5-9% of the vertices are free, so this cuts the set-up (first touch of fresh memory dominates it) and
+  // the cache footprint of the loop.
   void init() {
     const size_t nv = iom_.n_vertices(), nf = iom_.n_faces(), ne = iom_.n_edges();
-    P_.assign(iom_.points(), iom_.points() + nv);
-    fv_.resize(3 * nf), opp_.assign(3 * nf, kNone), edgeOf_.resize(3 * nf);
+    const uint8_t* macro = iom_.property(in_.macro).data_vector().data();
+    // Input pass: corners (in the order of halfedge_handle(f)), locks. A vertex is locked if it touches a
+    // sub-resolution face, has a boundary halfedge (OpenMesh's is_boundary(v) || !is_manifold(v): an
+    // outgoing boundary halfedge exists then, and a non-manifold vertex has at least two) or has no face.
+    gfv_.resize(3 * nf);
     faceAlive_.assign(nf, 1);
-    std::vector<uint32_t> heMap(iom_.n_halfedges(), kNone), omHe(3 * nf), count(nv, 0);
+    enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4, kInF1 = 8 };
+    std::vector<uint8_t> vs(nv, 0);
     for (size_t f = 0; f < nf; ++f) {
       HH h = iom_.halfedge_handle(FH(int(f)));
+      const uint8_t lockAll = macro[f] ? 0 : kLocked;
+      st_.macroFaces += macro[f] != 0;
+      uint32_t prevV = uint32_t(iom_.from_vertex_handle(h).idx());
       for (uint32_t k = 0; k < 3; ++k) {
-        const uint32_t he = uint32_t(3 * f + k), v = uint32_t(iom_.to_vertex_handle(h).idx());
-        fv_[he] = v, ++count[v];
-        heMap[h.idx()] = he, omHe[he] = uint32_t(h.idx()), edgeOf_[he] = uint32_t(h.idx()) >> 1;
+        const uint32_t v = uint32_t(iom_.to_vertex_handle(h).idx());
+        gfv_[3 * f + k] = v;
+        vs[v] |= kHasFace | lockAll;
+        if (!iom_.face_handle(iom_.opposite_halfedge_handle(h)).is_valid()) vs[v] |= kLocked, vs[prevV] |= kLocked;
+        prevV = v;
         h = iom_.next_halfedge_handle(h);
       }
     }
-    for (size_t he = 0; he < 3 * nf; ++he) opp_[he] = heMap[omHe[he] ^ 1u];
-    heOf_.resize(ne);
-    for (size_t e = 0; e < ne; ++e) heOf_[e] = heMap[2 * e] != kNone ? heMap[2 * e] : heMap[2 * e + 1];
-    vf_.init(count);
-    for (uint32_t f = 0; f < nf; ++f)
-      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], f);
-    mark_.assign(nv, 0);
-
-    locked_.assign(nv, 0);
-    quad_.assign(nv, Quadric());
-    parent.assign(nv, -1);
-    const uint8_t* macro = iom_.property(in_.macro).data_vector().data();
-    for (size_t f = 0; f < nf; ++f)
-      if (!macro[f])
-        for (uint32_t k = 0; k < 3; ++k) locked_[fv_[3 * f + k]] = 1;
-    // OpenMesh's is_boundary(v) || !is_manifold(v) || is_isolated(v), from the compact structure: a vertex
-    // with a boundary halfedge (an outgoing one exists then, and a non-manifold vertex has at least two), or
-    // with no face.
-    for (size_t he = 0; he < 3 * nf; ++he)
-      if (opp_[he] == kNone) locked_[fv_[he]] = locked_[fv_[prv(uint32_t(he))]] = 1;
-    for (size_t v = 0; v < nv; ++v) {
-      if (count[v] == 0) locked_[v] = 1;
-      (locked_[v] ? st_.lockedVertices : st_.freeVertices)++;
+    {  // geometryHash(in) from these corners (no deleted faces: checked), without a second OpenMesh walk
+      Hasher h;
+      h.add(uint64_t(nv));
+      if (nv) h.addRaw(iom_.points(), nv * sizeof(OpenMesh::Vec3d));
+      h.add(uint64_t(nf));
+      if (nf) h.addRaw(gfv_.data(), gfv_.size() * sizeof(uint32_t));  // XXH3 streaming: same digest as the chunks
+      rec_.inGeometry = h.digest();
     }
-    // Quadrics from the macro-surface faces only (sub-resolution geometry is not part of the surface).
-    for (size_t fi = 0; fi < nf; ++fi) {
-      if (!macro[fi]) continue;
-      ++st_.macroFaces;
+    for (size_t v = 0; v < nv; ++v) {
+      if (!(vs[v] & kHasFace)) vs[v] |= kLocked;
+      (vs[v] & kLocked ? st_.lockedVertices : st_.freeVertices)++;
+    }
+    for (size_t f = 0; f < nf; ++f) {
+      const uint32_t* c = &gfv_[3 * f];
+      if (!(vs[c[0]] & vs[c[1]] & vs[c[2]] & kLocked)) vs[c[0]] |= kActive, vs[c[1]] |= kActive, vs[c[2]] |= kActive;
+    }
+    std::vector<uint32_t> fLocal(nf, kNone);
+    for (size_t f = 0; f < nf; ++f) {
+      const uint32_t* c = &gfv_[3 * f];
+      if (!((vs[c[0]] | vs[c[1]] | vs[c[2]]) & kActive)) continue;
+      fLocal[f] = uint32_t(gF_.size()), gF_.push_back(uint32_t(f));
+      for (uint32_t k = 0; k < 3; ++k) vs[c[k]] |= kInF1;
+    }
+    vLocal_.assign(nv, kNone);
+    for (size_t v = 0; v < nv; ++v)
+      if (vs[v] & kInF1) vLocal_[v] = uint32_t(gV_.size()), gV_.push_back(uint32_t(v));
+    const size_t nl = gV_.size(), nfl = gF_.size();
+    // Local structure: corners, opposite halfedges (kNone: boundary, or outside F1, which only happens on an
+    // edge with no V1 endpoint, never queried), edges renumbered in input edge order.
+    fv_.resize(3 * nfl), opp_.assign(3 * nfl, kNone), edgeOf_.resize(3 * nfl);
+    std::vector<uint32_t> eLocal(ne, kNone), omHe(3 * nfl), count(nl, 0);
+    for (size_t lf = 0; lf < nfl; ++lf) {
+      HH h = iom_.halfedge_handle(FH(int(gF_[lf])));
+      for (uint32_t k = 0; k < 3; ++k) {
+        const uint32_t he = uint32_t(3 * lf + k), v = vLocal_[gfv_[3 * size_t(gF_[lf]) + k]];
+        fv_[he] = v, ++count[v];
+        omHe[he] = uint32_t(h.idx());
+        eLocal[uint32_t(h.idx()) >> 1] = 0;
+        h = iom_.next_halfedge_handle(h);
+      }
+    }
+    uint32_t nel = 0;
+    for (size_t e = 0; e < ne; ++e)
+      if (eLocal[e] != kNone) eLocal[e] = nel++;
+    heOf_.assign(nel, kNone);
+    for (size_t he = 0; he < 3 * nfl; ++he) {
+      const uint32_t oh = omHe[he], le = eLocal[oh >> 1];
+      edgeOf_[he] = le;
+      if (!(oh & 1) || heOf_[le] == kNone) heOf_[le] = uint32_t(he);  // the input's halfedge 2e first, as before
+      const HH ho{int(oh ^ 1u)};
+      const FH fo = iom_.face_handle(ho);
+      if (!fo.is_valid() || fLocal[fo.idx()] == kNone) continue;
+      HH x = iom_.halfedge_handle(fo);
+      uint32_t k = 0;
+      while (x != ho) x = iom_.next_halfedge_handle(x), ++k;
+      opp_[he] = 3 * fLocal[fo.idx()] + k;
+    }
+    vf_.init(count);
+    for (uint32_t f = 0; f < nfl; ++f)
+      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], f);
+    mark_.assign(nl, 0);
+    P_.resize(nl);
+    locked_.resize(nl);
+    for (size_t l = 0; l < nl; ++l) P_[l] = iom_.point(VH(int(gV_[l]))), locked_[l] = vs[gV_[l]] & kLocked;
+    quad_.assign(nl, Quadric());
+    parentL_.assign(nl, -1);
+    faceAliveL_.assign(nfl, 1);
+    // Quadrics from the macro-surface faces only (sub-resolution geometry is not part of the surface), in
+    // input face order (faces outside F1 have three locked corners: skipped before as well).
+    for (size_t fi = 0; fi < nfl; ++fi) {
+      if (!macro[gF_[fi]]) continue;
       const uint32_t* c = &fv_[3 * fi];
       const uint32_t a = c[0], b = c[1], cc = c[2];
       if (locked_[a] && locked_[b] && locked_[cc]) continue;  // never part of a collapse cost
-      Vec3 n = OpenMesh::cross(P(b) - P(a), P(cc) - P(a));
+      Vec3 n = cross(P(b) - P(a), P(cc) - P(a));
       const double len = n.norm();
       if (!(len > 0)) continue;
       n /= len;
-      const double d = -OpenMesh::dot(n, P(a)), w = 0.5 * len;
+      const double d = -dot(n, P(a)), w = 0.5 * len;
       for (uint32_t v : {a, b, cc}) quad_[v].addPlane(n, d, w);
     }
-    es_.assign(ne, EdgeState());
-    dir_.assign(ne, 0), rej_.assign(ne, 0), dirty_.assign(ne, 0);
-    heap_.init(ne);
+    es_.assign(nel, EdgeState());
+    dir_.assign(nel, 0), rej_.assign(nel, 0), dirty_.assign(nel, 0);
+    heap_.init(nel);
     if (opt_.placement == Placement::Volume) {
       auto [lo, hi] = in_.bounds();
       origin_ = 0.5 * (lo + hi);
-      vsum_.resize(nv);
-      Po_.resize(nv);
-      for (uint32_t v = 0; v < nv; ++v) Po_[v] = P(v) - origin_;
-      for (uint32_t v = 0; v < nv; ++v) updateSums(v);
+      vsum_.resize(nl);
+      vsumOk_.assign(nl, 0);  // computed on first use (sums())
     }
-    for (uint32_t e = 0; e < ne; ++e) {
+    for (uint32_t e = 0; e < nel; ++e) {
       if (heOf_[e] == kNone) continue;
       if ((e & 16383) == 16383) intr_.checkpoint(0.f);
       const double c = evalEdge(e);
@@ -541,23 +642,52 @@ class Simplifier {
     heap_.heapify();
   }
 
-  // Recomputes the volume sums of v from its current faces.
+ public:
+  // Writes the results back in input numbering (parent, faceAlive_, gfv_).
+  void exportResults() {
+    parent.assign(iom_.n_vertices(), -1);
+    for (size_t l = 0; l < gV_.size(); ++l)
+      if (parentL_[l] >= 0) parent[gV_[l]] = int32_t(gV_[size_t(parentL_[l])]);
+    for (size_t lf = 0; lf < gF_.size(); ++lf) {
+      const uint32_t F = gF_[lf];
+      if (!faceAliveL_[lf]) {
+        faceAlive_[F] = 0;
+        continue;
+      }
+      for (uint32_t k = 0; k < 3; ++k) gfv_[3 * size_t(F) + k] = gV_[fv_[3 * lf + k]];
+    }
+  }
+
+ private:
+  // The volume sums of v, recomputed from its current faces if a collapse touched its one-ring since (lazy:
+  // the same values as recomputing after every collapse, as the sums are a function of the current one-ring;
+  // only place() reads them, for free vertices). Coordinates relative to origin_.
+  void invalidateSums(uint32_t v) { vsumOk_[v] = 0; }
+  const VolumeSums& sums(uint32_t v) {
+    if (!vsumOk_[v]) updateSums(v), vsumOk_[v] = 1;
+    return vsum_[v];
+  }
   void updateSums(uint32_t v) {
-    VolumeSums s;
+    // Scalar accumulators (registers; a VolumeSums on the stack made every += a store-forwarding round
+    // trip), the same operations in the same order as the Vec3 sums.
+    double D = 0, A = 0, N0 = 0, N1 = 0, N2 = 0, X0 = 0, X1 = 0, X2 = 0, E0 = 0, E1 = 0, E2 = 0;
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
-    const Vec3 pv = Po_[v];
+    const Vec3 pv = P(v) - origin_;
     for (uint32_t i = 0; i < n; ++i) {
       const uint32_t f = fs[i], k = corner(f, v);
       const uint32_t* c = &fv_[3 * size_t(f)];
-      const Vec3 &u = Po_[c[k == 2 ? 0 : k + 1]], &w = Po_[c[k == 0 ? 2 : k - 1]];
-      const Vec3 uw = OpenMesh::cross(u, w);
-      const Vec3 nf = OpenMesh::cross(u - pv, w - pv);
-      s.D += OpenMesh::dot(pv, uw);
-      s.N += nf, s.X += uw, s.E += u - w;
-      s.A += nf.norm();
+      const Vec3 u = P(c[k == 2 ? 0 : k + 1]) - origin_, w = P(c[k == 0 ? 2 : k - 1]) - origin_;
+      const Vec3 uw = cross(u, w);
+      const Vec3 nf = cross(u - pv, w - pv);
+      D += dot(pv, uw);
+      N0 += nf[0], N1 += nf[1], N2 += nf[2];
+      X0 += uw[0], X1 += uw[1], X2 += uw[2];
+      E0 += u[0] - w[0], E1 += u[1] - w[1], E2 += u[2] - w[2];
+      A += nf.norm();
     }
-    vsum_[v] = s;
+    VolumeSums& s = vsum_[v];
+    s.D = D, s.A = A, s.N = Vec3(N0, N1, N2), s.X = Vec3(X0, X1, X2), s.E = Vec3(E0, E1, E2);
   }
 
   // Calls fn(edge) for every edge incident to v (each once: interior edges through the face where
@@ -618,40 +748,41 @@ class Simplifier {
                   q.a02 * m[0] + q.a12 * m[1] + q.a22 * m[2]);
     const Vec3 rhs = -(am + Vec3(q.b0, q.b1, q.b2));
     Vec3 x;
-    if (!solveSym3(h00, q.a01, q.a02, h11, q.a12, h22, rhs, x)) return m;
+    const Sym3Solver H(h00, q.a01, q.a02, h11, q.a12, h22);
+    if (!H.solve(rhs, x)) return m;
     if (opt_.placement == Placement::Volume) {
       // Constraint g.(v - m) = hv with, relative to m, g = sum over the surviving faces (v, u, w) of
       // (u-m)x(w-m) and hv = sum over all faces of a or b of det(v-m, u-m, w-m) (6x the old volume).
       // From the vertex sums: det(v-m, u-m, w-m) = det(v,u,w) - m.N_f and (u-m)x(w-m) = u x w + m x (u-w);
       // the two shared faces (counted in the sums of both a and b) are corrected directly.
       const uint32_t fl = hab / 3, fr = opp_[hab] != kNone ? opp_[hab] / 3 : kNone;
-      const VolumeSums &sa = vsum_[a], &sb = vsum_[b];
+      const VolumeSums &sa = sums(a), &sb = sums(b);
       const Vec3 mo = m - origin_;
-      double hv = sa.D + sb.D - OpenMesh::dot(mo, sa.N + sb.N);
-      Vec3 g = sa.X + sb.X + OpenMesh::cross(mo, sa.E + sb.E);
+      double hv = sa.D + sb.D - dot(mo, sa.N + sb.N);
+      Vec3 g = sa.X + sb.X + cross(mo, sa.E + sb.E);
       double scale = sa.A + sb.A;
       for (uint32_t f : {fl, fr}) {
         if (f == kNone) continue;
         const uint32_t* c = &fv_[3 * size_t(f)];
         const Vec3 p0 = P(c[0]) - m, p1 = P(c[1]) - m, p2 = P(c[2]) - m;
-        hv -= OpenMesh::dot(p0, OpenMesh::cross(p1, p2));  // counted twice above
+        hv -= dot(p0, cross(p1, p2));  // counted twice above
         // Shared face seen from a and from b: remove both (u-m)x(w-m) terms.
         for (uint32_t v : {a, b}) {
           const uint32_t k = corner(f, v);
           const Vec3& u = k == 0 ? p1 : k == 1 ? p2 : p0;
           const Vec3& w = k == 0 ? p2 : k == 1 ? p0 : p1;
-          g -= OpenMesh::cross(u, w);
+          g -= cross(u, w);
         }
-        scale -= 2 * OpenMesh::cross(p1 - p0, p2 - p0).norm();
+        scale -= 2 * cross(p1 - p0, p2 - p0).norm();
       }
       scale = std::max(scale, 0.0);
       const double gg = g.sqrnorm();
       if (gg > 1e-12 * scale * scale && scale > 0) {
         Vec3 y;  // H^-1 g
-        if (solveSym3(h00, q.a01, q.a02, h11, q.a12, h22, g, y)) {
-          const double gy = OpenMesh::dot(g, y);
+        if (H.solve(g, y)) {
+          const double gy = dot(g, y);
           if (gy > 0) {
-            const double lambda = (OpenMesh::dot(g, x) - hv) / gy;
+            const double lambda = (dot(g, x) - hv) / gy;
             x -= lambda * y;
           }
         }
@@ -718,9 +849,9 @@ class Simplifier {
         }
         if (f == fl || f == fr) continue;
         const Vec3 pb = P(b), pc = P(c[k == 0 ? 2 : k - 1]);
-        const Vec3 nOld = OpenMesh::cross(pb - pv, pc - pv), nNew = OpenMesh::cross(pb - p, pc - p);
+        const Vec3 nOld = cross(pb - pv, pc - pv), nNew = cross(pb - p, pc - p);
         const double so = nOld.sqrnorm(), sn = nNew.sqrnorm();
-        if (so > 0 && (!(OpenMesh::dot(nOld, nNew) > 0) || !(sn > 1e-24 * so))) {
+        if (so > 0 && (!(dot(nOld, nNew) > 0) || !(sn > 1e-24 * so))) {
           bad = 2;
           return;
         }
@@ -738,17 +869,17 @@ class Simplifier {
 
     // Pre-filtering weights (eq. 4.11) for this collapse, appended to the record.
     CollapseOp op;
-    op.from = from, op.to = to;
+    op.from = gV_[from], op.to = gV_[to];  // the record speaks input ids
     op.pos[0] = p[0], op.pos[1] = p[1], op.pos[2] = p[2];
     op.first = uint32_t(rec_.entryFace.size());
     if (prefilterWeights(aBefore_.data(), aAfter_.data(), faces_.size(), cw_)) {
       op.nL = uint32_t(cw_.lIdx.size()), op.nG = uint32_t(cw_.gIdx.size());
       for (size_t k = 0; k < cw_.lIdx.size(); ++k) {
-        rec_.entryFace.push_back(faces_[cw_.lIdx[k]]);
+        rec_.entryFace.push_back(gF_[faces_[cw_.lIdx[k]]]);
         rec_.entryWeight.push_back(float(cw_.c[k]));
       }
       for (size_t k = 0; k < cw_.gIdx.size(); ++k) {
-        rec_.entryFace.push_back(faces_[cw_.gIdx[k]]);
+        rec_.entryFace.push_back(gF_[faces_[cw_.gIdx[k]]]);
         rec_.entryWeight.push_back(float(cw_.a[k]));
       }
     }
@@ -757,9 +888,8 @@ class Simplifier {
 
     collapse(h);
     P_[to] = p;
-    if (!Po_.empty()) Po_[to] = p - origin_;
     quad_[to] += quad_[from];
-    parent[from] = int32_t(to);
+    parentL_[from] = int32_t(to);
     ++st_.collapses;
 
     // Edges around `to`: new quadric and neighbourhood -> re-evaluate. Edges around its neighbours:
@@ -769,8 +899,8 @@ class Simplifier {
     // only grow), keep that entry and mark the edge dirty: it is re-evaluated when popped.
     const bool vol = opt_.placement == Placement::Volume;
     if (vol) {
-      updateSums(to);
-      forEachNeighbor(to, [&](uint32_t n) { updateSums(n); });
+      invalidateSums(to);
+      forEachNeighbor(to, [&](uint32_t n) { invalidateSums(n); });
     }
     // The edges of `to` and their other ends (= forEachEdge / forEachNeighbor order), their data
     // prefetched first: the loads of the evaluations below then overlap instead of missing one by one.
@@ -791,11 +921,14 @@ class Simplifier {
       const uint32_t n = rn.second;
       forEachEdgeOther(n, [&](uint32_t k, uint32_t other) {
         if (other == to) return;  // edges of `to`: re-evaluated above
+        // An edge with a locked end is placed at that end: its placement and cost do not depend on the
+        // volume sums that just changed, so re-evaluating it would give the same key (not marked).
+        const bool vol2 = vol && !locked_[n] && !locked_[other];
         if (rej_[k] == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
           rej_[k] = 0;
-          dirty_[k] = vol;
+          dirty_[k] = vol2;
           if (std::isfinite(es_[k].cost) && !heap_.contains(k)) heap_.set(k, es_[k].cost);
-        } else if (vol) {
+        } else if (vol2) {
           dirty_[k] = 1;
         }
       });
@@ -825,7 +958,7 @@ class Simplifier {
     merge(hop, hon); // fr: (xr, to) keeps, (from, xr) drops
     heOf_[edgeOf_[h]] = kNone;
     heap_.remove(edgeOf_[h]);
-    faceAlive_[fl] = faceAlive_[fr] = 0;
+    faceAliveL_[fl] = faceAliveL_[fr] = 0;
     vf_.remove(to, fl), vf_.remove(to, fr), vf_.remove(xl, fl), vf_.remove(xr, fr);
     tmp_.assign(vf_.data(from), vf_.data(from) + vf_.size(from));
     for (uint32_t f : tmp_) {
@@ -839,7 +972,7 @@ class Simplifier {
   double faceArea(uint32_t f) const {
     const uint32_t* c = &fv_[3 * size_t(f)];
     const Vec3 &a = P(c[0]), &b = P(c[1]), &cc = P(c[2]);
-    return 0.5 * OpenMesh::cross(b - a, cc - a).norm();
+    return 0.5 * cross(b - a, cc - a).norm();
   }
 
   const Mesh& in_;
@@ -851,6 +984,12 @@ class Simplifier {
   std::vector<double>* attrs_;
   double r2_ = 0, maxErr2_ = 0;
   bool ownTooLong_ = false;
+  // Active region (local ids, see init()): local -> input vertex / face, input vertex -> local (kNone: outside).
+  std::vector<uint32_t> gV_, gF_, vLocal_;
+  std::vector<Vec3> P_;       // current positions
+  std::vector<uint32_t> fv_;  // halfedge/corner 3f+k -> vertex
+  std::vector<int32_t> parentL_;
+  std::vector<uint8_t> faceAliveL_;
   std::vector<uint32_t> opp_, edgeOf_, heOf_;
   VertexFaces vf_;
   std::vector<uint32_t> mark_, tmp_;
@@ -869,12 +1008,128 @@ class Simplifier {
   std::vector<Quadric> quad_;
   EdgeHeap heap_;
   std::vector<VolumeSums> vsum_;
-  std::vector<Vec3> Po_;  // volume placement: positions relative to origin_ (P - origin_, kept up to date)
+  std::vector<uint8_t> vsumOk_;
   Vec3 origin_{0, 0, 0};
   std::vector<uint32_t> faces_;
   std::vector<std::pair<uint32_t, uint32_t>> ring_;  // (edge, other end) around the vertex just collapsed into
   std::vector<double> aBefore_, aAfter_;
   CompactWeights cw_;
+};
+
+// PolyConnectivity::add_face for triangles (OpenMesh 9, TriMesh without the prev-halfedge attribute), on plain
+// arrays: the same halfedges, edges (new_edge order: halfedge 2e points to the second vertex), next links,
+// vertex halfedges (including adjust_outgoing_halfedge's clockwise search) and face halfedges as the
+// sequence of add_face calls, without OpenMesh's per-element property resizing and circulators. prev is
+// kept as an array (OpenMesh walks the cycle; the answer is the same). Checked against add_face
+// byte for byte by tests/unit/test_simplify.cpp (OutputConnectivityEqualsAddFace).
+class OmConnectivityBuilder {
+ public:
+  OmConnectivityBuilder(size_t nv, size_t nf) : vHe_(nv, -1) {
+    fHe_.reserve(nf);
+    const size_t nh = 2 * (nf + nv + 16);  // Euler bound on the edges, as the old reserve
+    to_.reserve(nh), next_.reserve(nh), prev_.reserve(nh), face_.reserve(nh);
+  }
+  // false: add_face would have refused the face (complex vertex / edge, failed patch re-linking).
+  bool addFace(int32_t a, int32_t b, int32_t c) {
+    const int32_t vh[3] = {a, b, c};
+    int32_t he[3];
+    bool isNew[3], adjust[3] = {false, false, false};
+    for (int i = 0; i < 3; ++i) {
+      const int ii = i == 2 ? 0 : i + 1;
+      if (!boundaryVertex(vh[i])) return false;
+      he[i] = find(vh[i], vh[ii]);
+      isNew[i] = he[i] < 0;
+      if (!isNew[i] && face_[he[i]] >= 0) return false;
+    }
+    std::pair<int32_t, int32_t> cache[18];
+    int nc = 0;
+    for (int i = 0; i < 3; ++i) {  // re-link patches if necessary
+      const int ii = i == 2 ? 0 : i + 1;
+      if (isNew[i] || isNew[ii]) continue;
+      const int32_t ip = he[i], in = he[ii];
+      if (next_[ip] == in) continue;
+      const int32_t op = in ^ 1;
+      int32_t bp = op;
+      do bp = next_[bp] ^ 1;
+      while (face_[bp] >= 0);
+      const int32_t bn = next_[bp];
+      if (bp == ip) return false;
+      const int32_t ps = next_[ip], pe = prev_[in];
+      cache[nc++] = {bp, ps}, cache[nc++] = {pe, bn}, cache[nc++] = {ip, in};
+    }
+    for (int i = 0; i < 3; ++i) {  // new_edge(vh[i], vh[ii])
+      if (!isNew[i]) continue;
+      const int ii = i == 2 ? 0 : i + 1;
+      he[i] = int32_t(to_.size());
+      to_.push_back(vh[ii]), to_.push_back(vh[i]);
+      for (int k = 0; k < 2; ++k) next_.push_back(-1), prev_.push_back(-1), face_.push_back(-1);
+    }
+    const int32_t fh = int32_t(fHe_.size());
+    fHe_.push_back(he[0]);  // add_face sets he[2]; the caller then makes the halfedge pointing to c0 (he[0]) first
+    for (int i = 0; i < 3; ++i) {
+      const int ii = i == 2 ? 0 : i + 1;
+      const int32_t v = vh[ii], ip = he[i], in = he[ii];
+      const int id = (isNew[i] ? 1 : 0) | (isNew[ii] ? 2 : 0);
+      if (id) {
+        const int32_t op = in ^ 1, on = ip ^ 1;
+        if (id == 1) {
+          cache[nc++] = {prev_[in], on};
+          vHe_[v] = on;
+        } else if (id == 2) {
+          cache[nc++] = {op, next_[ip]};
+          vHe_[v] = next_[ip];
+        } else if (vHe_[v] < 0) {
+          vHe_[v] = on;
+          cache[nc++] = {op, on};
+        } else {
+          const int32_t bn = vHe_[v], bp = prev_[bn];
+          cache[nc++] = {bp, on}, cache[nc++] = {op, bn};
+        }
+        cache[nc++] = {ip, in};
+      } else {
+        adjust[ii] = vHe_[v] == in;
+      }
+      face_[he[i]] = fh;
+    }
+    for (int i = 0; i < nc; ++i) next_[cache[i].first] = cache[i].second, prev_[cache[i].second] = cache[i].first;
+    for (int i = 0; i < 3; ++i) {
+      if (!adjust[i]) continue;
+      const int32_t start = vHe_[vh[i]];  // adjust_outgoing_halfedge: first boundary halfedge, clockwise
+      for (int32_t h = start; h >= 0;) {
+        if (face_[h] < 0) {
+          vHe_[vh[i]] = h;
+          break;
+        }
+        h = next_[h ^ 1];
+        if (h == start) break;
+      }
+    }
+    return true;
+  }
+  void writeTo(TriMesh& om) const {
+    om.resize(vHe_.size(), to_.size() / 2, fHe_.size());
+    for (size_t v = 0; v < vHe_.size(); ++v) om.set_halfedge_handle(VH(int(v)), HH(vHe_[v]));
+    for (size_t h = 0; h < to_.size(); ++h) {
+      const HH hh{int(h)};
+      om.set_vertex_handle(hh, VH(to_[h]));
+      om.set_next_halfedge_handle(hh, HH(next_[h]));
+      om.set_face_handle(hh, FH(face_[h]));
+    }
+    for (size_t f = 0; f < fHe_.size(); ++f) om.set_halfedge_handle(FH(int(f)), HH(fHe_[f]));
+  }
+
+ private:
+  bool boundaryVertex(int32_t v) const { return vHe_[v] < 0 || face_[vHe_[v]] < 0; }
+  int32_t find(int32_t a, int32_t b) const {  // find_halfedge: clockwise around a from its halfedge
+    const int32_t start = vHe_[a];
+    for (int32_t h = start; h >= 0;) {
+      if (to_[h] == b) return h;
+      h = next_[h ^ 1];
+      if (h == start) break;
+    }
+    return -1;
+  }
+  std::vector<int32_t> vHe_, to_, next_, prev_, face_, fHe_;
 };
 
 }  // namespace
@@ -893,7 +1148,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
   for (auto v : iom.vertices()) {
-    const Vec3& p = iom.point(v);
+    const auto& p = iom.point(v);
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
       throw InputError("Simplify: vertex " + std::to_string(v.idx()) + " has a non-finite position", in.sourceName);
   }
@@ -906,11 +1161,12 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   auto rec = std::make_shared<CollapseRecord>();
   rec->inVertices = uint32_t(iom.n_vertices());
   rec->inFaces = uint32_t(iom.n_faces());
-  rec->inGeometry = geometryHash(in);
+  // rec->inGeometry (= geometryHash(in)) is computed by the Simplifier from its corner pass.
   rec->resolution = opt.resolution;
 
   Simplifier s(in, opt, st, intr, *rec, inlineAttrs);
   s.run();
+  s.exportResults();
   intr.checkpoint(0.99f);
 
   // Output geometry: surviving vertices and faces in input order, corners in the input's order.
@@ -923,9 +1179,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   for (size_t f = 0; f < nf; ++f) nfo += s.faceAlive_[f];
   auto geo = std::make_shared<Mesh>();
   TriMesh& om = geo->om;
-  om.reserve(size_t(nvo), size_t(nvo) + nfo + 16, nfo);
-  for (size_t v = 0; v < nv; ++v)
-    if (newV[v] >= 0) om.add_vertex(s.P_[v]);
   rec->vertexMap.assign(nv, -1);
   std::vector<int32_t>& par = s.parent;  // path-compressed in place (not used afterwards)
   for (size_t v = 0; v < nv; ++v) {
@@ -941,21 +1194,26 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   rec->faceMap.assign(nf, -1);
   rec->outFaceSource.resize(nfo);
   rec->outCornerSource.resize(nfo * 3);
-  // Connectivity first (add_face, as deserializeMesh: the same OpenMesh numbering), then the per-face and
+  // Connectivity: exactly what OpenMesh's sequential add_face(c2, c0, c1) over the surviving faces in input
+  // order gives (as deserializeMesh: the same edge/halfedge numbering, boundary links and vertex halfedges,
+  // which the next level's edge ids depend on), computed by OmConnectivityBuilder on plain arrays and written
+  // into the kernel in bulk (add_face itself was ~2 us per collapse on oak_film). Then the per-face and
   // per-corner properties through their arrays.
-  for (size_t F = 0; F < nf; ++F) {
-    if (!s.faceAlive_[F]) continue;
-    const uint32_t* c = &s.fv_[3 * F];
-    const int c0 = newV[c[0]], c1 = newV[c[1]], c2 = newV[c[2]];
-    // As deserializeMesh: add (c2, c0, c1), then make the halfedge pointing to c0 the face's first.
-    const FH f = om.add_face(TriMesh::VertexHandle(c2), TriMesh::VertexHandle(c0), TriMesh::VertexHandle(c1));
-    if (!f.is_valid())
-      throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
-    HH h = om.halfedge_handle(f);
-    while (om.to_vertex_handle(h).idx() != c0) h = om.next_halfedge_handle(h);
-    om.set_halfedge_handle(f, h);
-    rec->faceMap[F] = f.idx();
-    rec->outFaceSource[f.idx()] = uint32_t(F);
+  {
+    OmConnectivityBuilder b(size_t(nvo), nfo);
+    size_t f = 0;
+    for (size_t F = 0; F < nf; ++F) {
+      if (!s.faceAlive_[F]) continue;
+      const uint32_t* c = &s.gfv_[3 * F];
+      const int32_t c0 = newV[c[0]], c1 = newV[c[1]], c2 = newV[c[2]];
+      if (!b.addFace(c2, c0, c1))
+        throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
+      rec->faceMap[F] = int32_t(f);
+      rec->outFaceSource[f++] = uint32_t(F);
+    }
+    b.writeTo(om);
+    for (size_t v = 0; v < nv; ++v)
+      if (newV[v] >= 0) om.set_point(VH(newV[v]), s.outPos(uint32_t(v)));
   }
   {
     Rgb* al = om.property(geo->albedo).data_vector().data();
@@ -1058,8 +1316,17 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
     }
     omat[f] = imat[F];
     HH oh = om.halfedge_handle(FH(int(f)));
+    const uint32_t* cs = &rec.outCornerSource[3 * f];
+    if (cs[0] % 3 == 0 && cs[1] == cs[0] + 1 && cs[2] == cs[0] + 2) {  // the three corners of one input face, in order
+      HH ih = iom.halfedge_handle(FH(int(cs[0] / 3)));
+      for (int k = 0; k < 3; ++k) {
+        om.set_texcoord2D(oh, itc[ih.idx()]);
+        oh = om.next_halfedge_handle(oh), ih = iom.next_halfedge_handle(ih);
+      }
+      continue;
+    }
     for (int k = 0; k < 3; ++k) {
-      const uint32_t src = rec.outCornerSource[3 * f + k];
+      const uint32_t src = cs[k];
       HH ih = iom.halfedge_handle(FH(int(src / 3)));
       for (uint32_t j = 0; j < src % 3; ++j) ih = iom.next_halfedge_handle(ih);
       om.set_texcoord2D(oh, itc[ih.idx()]);

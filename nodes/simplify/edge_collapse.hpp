@@ -43,7 +43,7 @@
 namespace lodgraph {
 
 // One collapse of the log. Vertex/face ids are indices of the *input* mesh (the collapse loop runs on a
-// compact indexed copy that never renumbers). Entries [first, first+nL) are the L faces with positive excess
+// compact indexed copy of the active region, see Simplifier::init, and writes input ids here). Entries [first, first+nL) are the L faces with positive excess
 // and their weights c_k (eq. 4.11); entries [first+nL, first+nL+nG) are the G faces with their own
 // weight a_j = w_j / w'_j. New attribute of j in G: a_j f_j + (1 - a_j) sum_k c_k f_k; faces in L keep
 // theirs (w^j_j = 1).

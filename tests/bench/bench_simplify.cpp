@@ -20,6 +20,8 @@
 
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
+#include "lodgraph/bytes.hpp"
+#include "lodgraph/hash.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
 #include "test_support.hpp"
@@ -49,6 +51,7 @@ std::shared_ptr<Mesh> makeIcosphere(int levels) {
   std::vector<TriMesh::VertexHandle> vh;
   for (auto& p : pts) vh.push_back(m->om.add_vertex(p));
   for (auto& f : tris) m->addTriangle(vh[f[0]], vh[f[1]], vh[f[2]]);
+  for (auto h : m->om.halfedges()) m->om.set_texcoord2D(h, {0.f, 0.f});  // defined bytes (BM_OutputHash)
   return m;
 }
 
@@ -112,9 +115,9 @@ void BM_Simplify(benchmark::State& state) {
   o.resolution = c->r;
   o.placement = qem ? S::Placement::Qem : S::Placement::Volume;
   S::Stats st;
-  for (auto _ : state) {
+  for (auto _ : state) {  // what the Simplify node does: simplify, then replay over its own input (no re-hash)
     auto rec = S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
-    auto out = S::replayPrefilter(*rec, *c->mesh, intr);
+    auto out = S::replayPrefilterOnInput(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
   }
   state.counters["faces_in"] = double(st.inputFaces);
@@ -133,8 +136,9 @@ void BM_Simplify(benchmark::State& state) {
       benchmark::Counter(double(st.inputFaces), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
-// Replay of the record over the mesh's attributes, and its speed-up over one full simplification
-// (simplify + replay) timed in the same run.
+// Replay of the record over the mesh's attributes (PrefilterReplay: checked replay, re-hashes the input),
+// and its speed-up over one full simplification (the Simplify node: simplify + replay over its own input,
+// replayPrefilterOnInput) timed in the same run.
 void BM_Replay(benchmark::State& state) {
   const int which = int(state.range(0));
   const bool classified = state.range(1) != 0;
@@ -150,7 +154,7 @@ void BM_Replay(benchmark::State& state) {
   for (int i = 0; i < 3; ++i) {
     const double t0 = cpuSeconds();
     rec = S::simplifyMacroSurfaces(*c->mesh, o, intr);
-    auto out = S::replayPrefilter(*rec, *c->mesh, intr);
+    auto out = S::replayPrefilterOnInput(*rec, *c->mesh, intr);  // the Simplify node's work
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
@@ -218,7 +222,7 @@ void BM_ReplayLevels(benchmark::State& state) {
   for (int i = 0; i < 3; ++i) {
     const double t0 = cpuSeconds();
     rec = S::simplifyMacroSurfaces(*L.mesh, o, intr, &st);
-    auto out = S::replayPrefilter(*rec, *L.mesh, intr);
+    auto out = S::replayPrefilterOnInput(*rec, *L.mesh, intr);  // the Simplify node's work
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
@@ -235,6 +239,56 @@ void BM_ReplayLevels(benchmark::State& state) {
   state.counters["full_ms"] = full * 1e3;
   state.counters["replay_ms"] = best * 1e3;
   state.counters["speedup"] = full / best;
+}
+
+// Output fingerprint (not a timing): hash of every level's collapse record, replayed mesh (serialized) and
+// in-memory OpenMesh connectivity (halfedge to-vertex / next, face halfedge: what the next level's edge
+// ids depend on), over the 5-level classified chain of BM_ReplayLevels plus the all-macro case at
+// r = 0.03 x diagonal. Label = hex digest. Used to check that a speed change keeps the bytes identical:
+// run it against two builds of the library (LD_LIBRARY_PATH) and compare the labels.
+// Args: asset (0 oak_medium, 1 spot, 2 oak_film, 3 icosphere7), placement (0 volume, 1 qem).
+void BM_OutputHash(benchmark::State& state) {
+  const int which = int(state.range(0));
+  const std::string path = which == 3 ? std::string() : assetFile(which);
+  if (which != 3 && !std::filesystem::exists(path)) return state.SkipWithError(("missing asset " + path).c_str());
+  Interrupter intr;
+  Hasher h;
+  auto addMesh = [&](const Mesh& m) {
+    ByteWriter w;
+    serializeMesh(m, w);
+    h.add(w.bytes());
+    const TriMesh& om = m.om;
+    for (size_t i = 0; i < om.n_halfedges(); ++i) {
+      const TriMesh::HalfedgeHandle hh{int(i)};
+      h.add(uint64_t(uint32_t(om.to_vertex_handle(hh).idx())) | uint64_t(uint32_t(om.next_halfedge_handle(hh).idx())) << 32);
+    }
+    for (size_t f = 0; f < om.n_faces(); ++f) h.add(uint64_t(om.halfedge_handle(TriMesh::FaceHandle(int(f))).idx()));
+    for (size_t v = 0; v < om.n_vertices(); ++v) h.add(uint64_t(uint32_t(om.halfedge_handle(TriMesh::VertexHandle(int(v))).idx())));
+  };
+  for (auto _ : state) {
+    auto base = which == 3 ? makeIcosphere(7) : std::make_shared<Mesh>(readMeshFile(path, io::BuildOptions{}, intr).mesh);
+    auto [lo, hi] = base->bounds();
+    const double diag = (hi - lo).norm();
+    S::Options o;
+    o.placement = state.range(1) ? S::Placement::Qem : S::Placement::Volume;
+    for (int variant = 0; variant < 2; ++variant) {
+      std::shared_ptr<Mesh> cur = std::make_shared<Mesh>(*base);
+      for (int k = 0; k < (variant ? 1 : 5); ++k) {
+        o.resolution = variant ? 0.03 * diag : 0.0025 * std::ldexp(1.0, k) * diag;
+        std::vector<uint8_t> macro;
+        if (!variant) macro = classify::classifyMacroSurfaces(*cur, o.resolution, intr).macro;
+        for (auto f : cur->om.faces()) cur->om.property(cur->macro, f) = variant ? 1 : macro[f.idx()];
+        auto rec = S::simplifyMacroSurfaces(*cur, o, intr);
+        ByteWriter w;
+        serializeCollapseRecord(*rec, w);
+        h.add(w.bytes());
+        addMesh(*rec->geometry);
+        cur = S::replayPrefilter(*rec, *cur, intr);
+        addMesh(*cur);
+      }
+    }
+  }
+  state.SetLabel(std::string(assetName(which)) + (state.range(1) ? " qem " : " volume ") + h.digest().hex());
 }
 
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
@@ -289,6 +343,7 @@ void Args(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5);
 BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5);
+BENCHMARK(BM_OutputHash)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ReplayLevels)->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4}})->Unit(benchmark::kMillisecond)->MinTime(0.2);
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
 BENCHMARK(BM_Meshopt)->Apply(Args)->MinTime(0.5);

@@ -2,6 +2,7 @@
 // eq. 4.4-4.12, Appendix B). Properties checked: conservation of the area-weighted mean (eq. 4.10),
 // the weight identities of eq. 4.11, untouched faces, legality invariants of the output (edge length,
 // no flip, manifold), roughening / anisotropy of pre-filtered SGGX (Fig. 8), replay == recompute.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -585,6 +586,56 @@ TEST(Simplify, LockedVerticesAreOpenMeshBoundaryNonManifoldIsolatedOrSubResoluti
     const int32_t o = s.rec->vertexMap[v.idx()];
     ASSERT_GE(o, 0);
     EXPECT_EQ(s.mesh->om.point(TriMesh::VertexHandle(o)), om.point(v)) << "locked vertex " << v.idx() << " moved";
+  }
+}
+
+// The output geometry's OpenMesh connectivity is built in bulk (not by add_face): it must be exactly what
+// sequential add_face gives (deserializeMesh rebuilds it that way), halfedge by halfedge, since the next
+// level's edge ids (tie breaks) depend on it. Faces in random order (add_face then has to re-link patches),
+// holes (boundaries), a non-manifold vertex and a sub-resolution patch; both placements.
+TEST(Simplify, OutputConnectivityEqualsAddFace) {
+  const int n = 30;
+  std::vector<Vec3> pts;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) pts.emplace_back(double(i) / n, double(j) / n, 0.02 * std::sin(7.0 * i / n + 3.0 * j / n));
+  std::vector<std::array<int, 3>> tris;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      if ((i - 8) * (i - 8) + (j - 20) * (j - 20) < 6 || (i == 22 && j == 7)) continue;  // holes
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      tris.push_back({a, b, d}), tris.push_back({a, d, c});
+    }
+  // A triangle hanging from the bottom boundary: non-manifold vertex.
+  pts.emplace_back(0.48, -0.03, 0.0), pts.emplace_back(0.52, -0.03, 0.0);
+  tris.push_back({15, int(pts.size()) - 1, int(pts.size()) - 2});
+  std::mt19937 rng(12345);
+  std::shuffle(tris.begin(), tris.end(), rng);
+  Mesh m = buildMesh(pts, tris);
+  ASSERT_EQ(m.om.n_faces(), tris.size());
+  for (auto F : m.om.faces())
+    if ((m.om.calc_face_centroid(F) - Vec3(0.7, 0.7, 0)).norm() < 0.08) m.om.property(m.macro, F) = 0;
+  for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+    auto s = run(m, 4.0 / n, pl);
+    ASSERT_GT(s.st.collapses, 200u);
+    const TriMesh& a = s.rec->geometry->om;
+    const std::string bytes = meshBytes(*s.rec->geometry);
+    ByteReader rd(bytes);
+    auto ref = deserializeMesh(rd);  // sequential add_face(c2, c0, c1), as the cache does
+    const TriMesh& b = ref->om;
+    ASSERT_EQ(a.n_vertices(), b.n_vertices());
+    ASSERT_EQ(a.n_edges(), b.n_edges());
+    ASSERT_EQ(a.n_faces(), b.n_faces());
+    for (size_t i = 0; i < a.n_halfedges(); ++i) {
+      const TriMesh::HalfedgeHandle h{int(i)};
+      ASSERT_EQ(a.to_vertex_handle(h), b.to_vertex_handle(h)) << "halfedge " << i;
+      ASSERT_EQ(a.next_halfedge_handle(h), b.next_halfedge_handle(h)) << "halfedge " << i;
+      ASSERT_EQ(a.face_handle(h), b.face_handle(h)) << "halfedge " << i;
+    }
+    for (size_t v = 0; v < a.n_vertices(); ++v)
+      ASSERT_EQ(a.halfedge_handle(TriMesh::VertexHandle{int(v)}), b.halfedge_handle(TriMesh::VertexHandle{int(v)})) << "vertex " << v;
+    for (size_t f = 0; f < a.n_faces(); ++f)
+      ASSERT_EQ(a.halfedge_handle(TriMesh::FaceHandle{int(f)}), b.halfedge_handle(TriMesh::FaceHandle{int(f)})) << "face " << f;
+    EXPECT_EQ(meshBytes(*s.rec->geometry), meshBytes(*ref));
   }
 }
 
