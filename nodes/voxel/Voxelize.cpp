@@ -73,13 +73,13 @@ NodeType makeVoxelizeNodeType() {
   registerVoxelHitsType();
   NodeType t;
   t.name = "Voxelize";
-  t.version = 2;  // 2: param alpha (default coverage: the same records as version 1)
+  t.version = 3;  // 2: param alpha (default coverage: the same records as version 1); 3: param origin_sigma (default 0.6: the same records)
   t.category = "volume";
   t.doc =
       "Artifact-free voxelization by ray casting (paper Sec. 5.2-5.3, Algorithm 1). For every candidate voxel "
-      "(every voxel whose ray-origin support, +-(0.5+3*0.6)*r around its centre plus the ray length r, touches a "
-      "selected triangle; found sparsely), casts `rays` rays with origin = centre + (U[0,1)^3 - 1/2)*r + N(0, 0.6 r) "
-      "per axis (Gaussian truncated at 3 sigma), uniform direction, length r, first hit only. Partial alpha "
+      "(every voxel whose ray-origin support, +-(0.5+3*origin_sigma)*r around its centre plus the ray length r, touches a "
+      "selected triangle; found sparsely), casts `rays` rays with origin = centre + (U[0,1)^3 - 1/2)*r + N(0, origin_sigma r) "
+      "per axis (Gaussian truncated at 3 sigma; origin_sigma = 0.6 in the paper), uniform direction, length r, first hit only. Partial alpha "
       "coverage is a stochastic alpha test in an Embree filter (a face of coverage c stops a ray with probability "
       "c, decided by a counter-based random number of (voxel, ray, face)). Output: the replay record of per-voxel "
       "ray and hit counts and first-hit face histograms; VoxelAggregate turns it into Pocc, mean attributes and "
@@ -114,6 +114,14 @@ NodeType makeVoxelizeNodeType() {
                 "cube + Gaussian; unbiased, keeps the Fig. 11 property, and 128 sobol rays give a lower RMS Pocc error than "
                 "200 random rays on oak_medium, tests/unit/test_voxel_sobol.cpp); naive = uniform in the voxel cube, "
                 "rays clipped to it (the aliasing baseline of Fig. 11a). Default random."),
+      floatParam("origin_sigma", 0.6, 0.0, 2.0, "voxel sizes",
+                 "Standard deviation of the Gaussian part of the ray-origin pdf (random and sobol sampling), in voxel "
+                 "sizes. 0.6 (default) is Algorithm 1. Any value keeps the artifact-free property of Sec. 5.3 (the origin "
+                 "pdfs cube * Gaussian sum to a constant; 0 is the paper's plain cube pdf). It sets the width of the "
+                 "voxelization's low-pass kernel: an opaque plane's Pocc profile has variance (1/12 + sigma^2 + 1/6) r^2 "
+                 "along its normal (tested), 0.61 r^2 at 0.6 and 0.25 r^2 at 0. The renders blur optical depth by that kernel, "
+                 "and since coverage 1 - exp(-tau) is concave, blur across silhouettes and gaps adds coverage in proportion "
+                 "to r / object size (issue #8: the volume-only coverage bias that grows with the level). Default 0.6."),
       enumParam("faces", "all", {"all", "sub_resolution", "select"},
                 "Faces to voxelize: all; sub_resolution = faces with macro == 0; select = faces whose 'select' "
                 "input value is nonzero. Default all."),
@@ -174,13 +182,14 @@ NodeType makeVoxelizeNodeType() {
     const std::string sm = ctx.getString("sampling");
     p.sampling = sm == "naive" ? voxel::Sampling::Naive : sm == "sobol" ? voxel::Sampling::Sobol : voxel::Sampling::Random;
     p.attributeHits = int(ctx.getInt("attribute_hits"));
+    p.originSigma = ctx.getFloat("origin_sigma");
     {
       // OpenVDB's linear transforms (the volume grids) refuse a scale determinant r^3 < 3e-15.
       if (p.voxelSize * p.voxelSize * p.voxelSize < 3e-15)
         throw ParamError("voxel_size", "voxel_size " + Json(p.voxelSize).dump() +
                                            " is below the smallest voxel size of an OpenVDB grid (r^3 >= 3e-15, r >= 1.45e-5 "
                                            "world units): scale the asset up or use a coarser voxel size");
-      const double bound = voxel::candidateVoxelUpperBound(soup, p.voxelSize, p.origin, p.sampling);
+      const double bound = voxel::candidateVoxelUpperBound(soup, p.voxelSize, p.origin, p.sampling, p.originSigma);
       const double cap = double(ctx.getInt("max_voxels"));
       if (bound > cap) {
         char msg[512];

@@ -11,6 +11,16 @@ CubeGaussInverseCdf::CubeGaussInverseCdf(double sigma, double trunc) {
   const int M = kBinsPerVoxel;
   h_ = 1.0 / M;
   const int nb = int(std::lround(2 * sigma * trunc * M));  // Gaussian bins over [-sigma T, sigma T]
+  if (nb == 0) {  // sigma = 0 (below half a bin): the plain cube pdf, uniform on [-1/2, 1/2]
+    nseg_ = M;
+    half_ = 0.5;
+    p_.assign(nseg_ + 1, 1.0);
+    P_.resize(nseg_ + 1);
+    for (int k = 0; k <= nseg_; ++k) P_[k] = double(k) / nseg_;
+    guide_.resize(2048);
+    for (int i = 0; i < 2048; ++i) guide_[i] = uint32_t(std::min(nseg_ - 1, (i * nseg_) / 2048));
+    return;
+  }
   const double y0 = -0.5 * nb * h_;
   auto Phi = [&](double y) { return 0.5 * std::erfc(-y / (sigma * std::sqrt(2.0))); };
   // Q[m]: CDF of the piecewise-constant Gaussian at y0 + m h.

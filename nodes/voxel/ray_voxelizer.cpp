@@ -4,6 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 
@@ -20,7 +24,6 @@ namespace lodgraph::voxel {
 
 namespace {
 
-constexpr double kGaussSigma = 0.6;  // σ of Algorithm 1, in voxel sizes
 constexpr double kGaussTrunc = 3.0;  // truncation of the Gaussian, in σ
 
 inline float u24(uint64_t x, int k) { return float((x >> (k ? 8 : 40)) & 0xFFFFFF) * 0x1p-24f; }
@@ -94,15 +97,15 @@ bool triBoxOverlap(const std::array<double, 3>& c, double h, const std::array<do
 
 }  // namespace
 
-double originSupport(Sampling s, double r) {
-  return s == Sampling::Naive ? 0.5 * r : (0.5 + kGaussTrunc * kGaussSigma) * r;
+double originSupport(Sampling s, double r, double sigma) {
+  return s == Sampling::Naive ? 0.5 * r : (0.5 + kGaussTrunc * sigma) * r;
 }
 
-int candidateDilation(Sampling s) {
+int candidateDilation(Sampling s, double sigma) {
   if (s == Sampling::Naive) return 0;  // rays are clipped to the voxel's own cube
   // A voxel c needs a triangle point p with |p - centre_c|_inf <= support + r (ray length). p lies in
   // an overlapped cell a with |p - centre_a|_inf <= r/2, so |c - a|_inf <= (support + 1.5 r) / r.
-  double reach = originSupport(s, 1.0) + 1.5;
+  double reach = originSupport(s, 1.0, sigma) + 1.5;
   return int(std::floor(reach + 1e-9));
 }
 
@@ -159,16 +162,29 @@ const SobolTable& sobolTable() {
   static const SobolTable t;
   return t;
 }
-const qmc::CubeGaussInverseCdf& cubeGaussInverse() {
-  static const qmc::CubeGaussInverseCdf t(kGaussSigma, kGaussTrunc);
-  return t;
+// The Sobol inverse CDF of cube ⊗ N(0, σ), built once per σ (Algorithm 1's σ on first use).
+const qmc::CubeGaussInverseCdf& cubeGaussInverse(double sigma) {
+  static const qmc::CubeGaussInverseCdf algorithm1(kAlgorithm1Sigma, kGaussTrunc);
+  if (sigma == kAlgorithm1Sigma) return algorithm1;
+  thread_local double lastSigma = -1;  // per-voxel calls: skip the lock when σ repeats (tables are never freed)
+  thread_local const qmc::CubeGaussInverseCdf* last = nullptr;
+  if (last && sigma == lastSigma) return *last;
+  static std::mutex m;
+  static std::map<double, std::unique_ptr<qmc::CubeGaussInverseCdf>> tables;
+  std::lock_guard<std::mutex> lock(m);
+  auto& t = tables[sigma];
+  if (!t) t = std::make_unique<qmc::CubeGaussInverseCdf>(sigma, kGaussTrunc);
+  lastSigma = sigma;
+  last = t.get();
+  return *t;
 }
 }  // namespace
 
-VoxelRaySampler::VoxelRaySampler(uint64_t k, const std::array<double, 3>& c, double rr, Sampling ss)
-    : key(k), centre(c), r(rr), s(ss) {
+VoxelRaySampler::VoxelRaySampler(uint64_t k, const std::array<double, 3>& c, double rr, Sampling ss, double sg)
+    : key(k), centre(c), r(rr), s(ss), sigma(sg) {
   for (int d = 0; d < 5; ++d) scramble[d] = 0;
   if (s == Sampling::Sobol) {
+    inv = &cubeGaussInverse(sigma);
     uint64_t a = mix64(key ^ 0x3c6ef372fe94f82bULL), b = mix64(a ^ 0xa54ff53a5f1d36f1ULL),
              c2 = mix64(b ^ 0x510e527fade682d1ULL);
     scramble[0] = uint32_t(a);
@@ -208,7 +224,7 @@ namespace {
     float sxy = std::sqrt(std::max(0.f, 1.f - z * z));
     float phi = 6.2831853071795864f * u1;
     out.dir = {sxy * std::cos(phi), sxy * std::sin(phi), z};
-    const auto& inv = cubeGaussInverse();
+    const auto& inv = *vs.inv;
     for (int a = 0; a < 3; ++a) {
       double u = double(qmc::owenScramble(x[a], scramble[a])) * 0x1p-32;
       out.org[a] = float(centre[a] + inv(u) * r);
@@ -244,9 +260,10 @@ namespace {
   float off[3] = {u24(d, 0) - 0.5f, u24(d, 1) - 0.5f, u24(e, 0) - 0.5f};
   if (s == Sampling::Random) {
     const InvNormalTable& t = invNormal();
-    off[0] += float(kGaussSigma) * truncNormal(t, u24(e, 1));
-    off[1] += float(kGaussSigma) * truncNormal(t, u24(g, 0));
-    off[2] += float(kGaussSigma) * truncNormal(t, u24(g, 1));
+    const float sg = float(vs.sigma);
+    off[0] += sg * truncNormal(t, u24(e, 1));
+    off[1] += sg * truncNormal(t, u24(g, 0));
+    off[2] += sg * truncNormal(t, u24(g, 1));
   }
   for (int k = 0; k < 3; ++k) out.org[k] = float(centre[k] + double(off[k]) * r);
   out.tfar = float(r);
@@ -265,8 +282,8 @@ namespace {
 
 RaySample VoxelRaySampler::sample(uint32_t j) const { return sampleImpl(*this, j); }
 
-RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s) {
-  return VoxelRaySampler(key, centre, r, s).sample(j);
+RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s, double sigma) {
+  return VoxelRaySampler(key, centre, r, s, sigma).sample(j);
 }
 
 // ---- Embree scene ------------------------------------------------------------------------------
@@ -341,7 +358,7 @@ VoxelScene::~VoxelScene() {
 // ---- candidate voxels --------------------------------------------------------------------------
 std::vector<std::array<int32_t, 3>> candidateVoxels(const TriangleSoup& soup, double r,
                                                     const std::array<double, 3>& origin, Sampling s,
-                                                    Interrupter& intr) {
+                                                    Interrupter& intr, double sigma) {
   ensureOpenVdbInitialized();
   openvdb::MaskGrid::Ptr mask = openvdb::MaskGrid::create(false);
   auto acc = mask->getAccessor();
@@ -375,7 +392,7 @@ std::vector<std::array<int32_t, 3>> candidateVoxels(const TriangleSoup& soup, do
           acc.setValueOn(openvdb::Coord(x, y, z));
         }
   }
-  openvdb::tools::dilateActiveValues(mask->tree(), candidateDilation(s), openvdb::tools::NN_FACE_EDGE_VERTEX,
+  openvdb::tools::dilateActiveValues(mask->tree(), candidateDilation(s, sigma), openvdb::tools::NN_FACE_EDGE_VERTEX,
                                      openvdb::tools::EXPAND_TILES);
   std::vector<std::array<int32_t, 3>> out;
   out.reserve(size_t(mask->activeVoxelCount()));
@@ -404,7 +421,7 @@ void castVoxel(const VoxelScene& scene, const std::array<int32_t, 3>& c, uint32_
   const double r = p.voxelSize;
   const uint64_t key = voxelKey(c, p.seed);
   const auto centre = voxelCentre(c, p.origin, r);
-  const VoxelRaySampler sampler(key, centre, r, p.sampling);
+  const VoxelRaySampler sampler(key, centre, r, p.sampling, p.originSigma);
   AlphaContext ctx;
   rtcInitIntersectContext(&ctx.base);
   ctx.key = key;
@@ -495,6 +512,7 @@ void validateInputs(const TriangleSoup& soup, const VoxelizeParams& p) {
   if (!(p.voxelSize > 0) || !std::isfinite(p.voxelSize)) throw ParamError("voxel_size", "must be a finite value > 0");
   if (p.rays < 1 || p.rays > 65535) throw ParamError("rays", "must be in [1, 65535]");
   if (p.attributeHits < 0) throw ParamError("attribute_hits", "must be >= 0");
+  if (!(p.originSigma >= 0 && p.originSigma <= 2)) throw ParamError("origin_sigma", "must be in [0, 2]");
   if (soup.faceIds.size() != soup.triangles.size() || (!soup.coverage.empty() && soup.coverage.size() != soup.triangles.size()) ||
       (!soup.texAlpha.empty() && soup.texAlpha.size() != soup.triangles.size()))
     throw InputError("voxelize: per-triangle arrays do not match the triangle count");
@@ -513,6 +531,12 @@ VoxelHits emptyRecord(const TriangleSoup& soup, const VoxelizeParams& p) {
   h.raysPerVoxel = uint32_t(p.rays);
   h.seed = p.seed;
   h.sampling = samplingName(p.sampling);
+  // Provenance (VDB metadata "sampling"): a non-default origin σ is named; Algorithm 1's keeps the bare name.
+  if (p.sampling != Sampling::Naive && p.originSigma != kAlgorithm1Sigma) {
+    char b[48];
+    std::snprintf(b, sizeof b, " origin_sigma=%g", p.originSigma);
+    h.sampling += b;
+  }
   h.faceCount = soup.faceCount;
   h.begin.push_back(0);
 
@@ -563,7 +587,7 @@ VoxelHits castVoxels(const VoxelScene& scene, const TriangleSoup& soup, const st
 
 VoxelHits voxelize(const TriangleSoup& soup, const VoxelizeParams& p, Interrupter& intr) {
   validateInputs(soup, p);
-  auto cand = candidateVoxels(soup, p.voxelSize, p.origin, p.sampling, intr);
+  auto cand = candidateVoxels(soup, p.voxelSize, p.origin, p.sampling, intr, p.originSigma);
   if (cand.empty()) return emptyRecord(soup, p);
   VoxelScene scene(soup);
   return castVoxels(scene, soup, cand, p, intr);

@@ -1,7 +1,8 @@
 // Artifact-free voxelization by ray casting (paper Sec. 5.2, 5.3, Algorithm 1).
 //
 // For every candidate voxel, nbRays rays are cast with origin = centre + (U[0,1)^3 - 1/2)·r +
-// N(0, 0.6·r) per axis (the Gaussian truncated at 3σ so that the sampling support is bounded: the
+// N(0, σ·r) per axis (σ = VoxelizeParams::originSigma, 0.6 in Algorithm 1; issue #8 measures the coarse-level
+// coverage bias this kernel width causes; the Gaussian truncated at 3σ so that the sampling support is bounded: the
 // convolution of the cube pdf with *any* pdf keeps Σ_i D_i constant, so the truncation keeps the
 // artifact-free property of Sec. 5.3 exactly), direction uniform on the sphere, length r, first hit
 // only. Pocc = hits / rays (Eq. 5.1). The "naive" mode is the baseline of Fig. 11(a) / Sec. 5.1
@@ -34,6 +35,7 @@
 #include <memory>
 
 #include "lodgraph/interrupter.hpp"
+#include "voxel/qmc.hpp"
 #include "voxel/voxel_hits.hpp"
 
 namespace lodgraph::alpha {
@@ -54,12 +56,22 @@ const char* samplingName(Sampling s);
 // the fastest measured (tests/bench/bench_voxel.cpp).
 enum class TraceMode { Packet16, Intersect, OccludedThenIntersect };
 
+// σ of Algorithm 1's Gaussian origin offset, in voxel sizes (the paper's 0.6).
+constexpr double kAlgorithm1Sigma = 0.6;
+
 struct VoxelizeParams {
   double voxelSize = 0;                 // r (world units, > 0)
   std::array<double, 3> origin{0, 0, 0};
   int rays = 200;                       // rays per candidate voxel (1..65535)
   uint64_t seed = 0;
   Sampling sampling = Sampling::Random;
+  // σ of the Gaussian part of the origin pdf (random/sobol), in voxel sizes, in [0, kAlgorithm1Sigma]:
+  // D_i = cube ⊗ N(0, σ) keeps Σ_i D_i constant for any σ (Sec. 5.3; σ = 0 is the paper's plain cube
+  // pdf). It widens the low-pass kernel of the voxelization: the Pocc profile of an opaque plane has
+  // variance r²/12 + σ²r² + l²/6 along its normal (test Voxelize.PrefilterVarianceClosedForm), and in the
+  // renders that blur of optical depth across silhouettes raises coverage (1 − e^(−τ) is concave), by a
+  // fraction ∝ r / object size (issue #8's coarse-level bias).
+  double originSigma = kAlgorithm1Sigma;
   TraceMode trace = TraceMode::Packet16;
   // > 0: the face histogram holds the first-hit faces of only the first `attributeHits` hitting rays
   // of a voxel (an unbiased sample of the hit attributes, see the docs of the Voxelize node). 0: all.
@@ -129,16 +141,20 @@ struct RaySample {
 // constant: Sec. 5.3 holds for the convolution of the cube with any pdf).
 // Sobol: see qmc.hpp (direction from dims 0-1, origin offsets from dims 2-4 by the exact inverse CDF of
 // the cube-plus-Gaussian distribution).
-RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s);
+RaySample sampleRay(uint64_t key, uint32_t j, const std::array<double, 3>& centre, double r, Sampling s,
+                    double sigma = kAlgorithm1Sigma);
 
 // The per-voxel state of sampleRay (seeds derived once per voxel); sample(j) == sampleRay(key, j, ...).
 struct VoxelRaySampler {
-  VoxelRaySampler(uint64_t key, const std::array<double, 3>& centre, double r, Sampling s);
+  VoxelRaySampler(uint64_t key, const std::array<double, 3>& centre, double r, Sampling s,
+                  double sigma = kAlgorithm1Sigma);
   RaySample sample(uint32_t j) const;
   uint64_t key;
   std::array<double, 3> centre;
   double r;
   Sampling s;
+  double sigma;                               // Gaussian σ of the origin offsets (voxel sizes)
+  const qmc::CubeGaussInverseCdf* inv = nullptr;  // Sobol: inverse CDF of cube ⊗ N(0, σ)
   uint32_t scramble[5];  // Sobol: per-dimension Owen scrambling seeds
 };
 
@@ -148,16 +164,16 @@ inline std::array<double, 3> voxelCentre(const std::array<int32_t, 3>& c, const 
   return {origin[0] + (c[0] + 0.5) * r, origin[1] + (c[1] + 0.5) * r, origin[2] + (c[2] + 0.5) * r};
 }
 // Half-width (per axis, world units) of the region ray origins of a voxel can reach, around its centre.
-double originSupport(Sampling s, double r);
+double originSupport(Sampling s, double r, double sigma = kAlgorithm1Sigma);
 // Dilation in voxels so that every voxel whose support (origins + ray length r) touches a triangle is
 // found from the cells the triangle overlaps.
-int candidateDilation(Sampling s);
+int candidateDilation(Sampling s, double sigma = kAlgorithm1Sigma);
 
 // Candidate voxels, sorted lexicographically: every voxel whose sampling support touches a
 // triangle (conservative; sparse: OpenVDB mask of overlapped cells dilated by candidateDilation()).
 std::vector<std::array<int32_t, 3>> candidateVoxels(const TriangleSoup& soup, double r,
                                                     const std::array<double, 3>& origin, Sampling s,
-                                                    Interrupter& intr);
+                                                    Interrupter& intr, double sigma = kAlgorithm1Sigma);
 
 // Casts the rays for every candidate voxel and returns the record of the non-empty ones.
 VoxelHits voxelize(const TriangleSoup& soup, const VoxelizeParams& p, Interrupter& intr);

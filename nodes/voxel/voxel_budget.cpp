@@ -7,10 +7,11 @@
 
 namespace lodgraph::voxel {
 
-double candidateVoxelUpperBound(const TriangleSoup& soup, double r, const std::array<double, 3>& origin, Sampling s) {
+double candidateVoxelUpperBound(const TriangleSoup& soup, double r, const std::array<double, 3>& origin, Sampling s,
+                                double sigma) {
   const double inf = std::numeric_limits<double>::infinity();
   if (!(r > 0) || !std::isfinite(r)) return inf;
-  const int dil = candidateDilation(s);
+  const int dil = candidateDilation(s, sigma);
   const double grow = double(dil) + 1.0 + 1e-6;  // voxels: dilation + a half cell on each side (+ the overlap test's slack)
   const double rho = std::sqrt(3.0) * grow;
   double sum = 0;

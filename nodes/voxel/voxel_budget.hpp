@@ -20,6 +20,7 @@ constexpr double kBytesPerCandidateVoxel = 64.0;
 // the dilation + 1 voxel (each candidate's unit cube lies inside it; cubes are disjoint): the box
 // product, and for large triangles Steiner's formula of the triangle grown by a ball, 2ρA + (π/2)ρ²P +
 // (4/3)πρ³. Returned as a double (may exceed 2^64); +inf for non-finite geometry.
-double candidateVoxelUpperBound(const TriangleSoup& soup, double r, const std::array<double, 3>& origin, Sampling s);
+double candidateVoxelUpperBound(const TriangleSoup& soup, double r, const std::array<double, 3>& origin, Sampling s,
+                                double sigma = kAlgorithm1Sigma);
 
 }  // namespace lodgraph::voxel

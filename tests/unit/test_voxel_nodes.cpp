@@ -142,3 +142,38 @@ TEST(VoxelNodes, ChainProducesVolumeStatsAndVdb) {
   bad.in["mesh"] = val<Mesh>(mesh);
   EXPECT_THROW(vt->compute(bad), InputError);
 }
+
+// The origin_sigma param reaches the ray sampler (issue #8): with the plain cube pdf (0) a voxel's rays
+// reach at most 1.5 voxels (half a cube + the ray length) from its centre, with Algorithm 1's 0.6 up to
+// 3.3; the record names a non-default σ (VDB metadata "sampling").
+TEST(VoxelNodes, OriginSigmaSetsTheSupport) {
+  const NodeType* vt = NodeRegistry::instance().find("Voxelize");
+  ASSERT_TRUE(vt);
+  auto mesh = crossMesh();
+  auto zRange = [&](Json extra, std::string& sampling) {
+    FakeCtx v;
+    Json p = {{"voxel_size", 0.5}, {"rays", 256}, {"sampling", "sobol"}};
+    if (extra.is_object()) p.update(extra);
+    v.p = withDefaults(*vt, p);
+    v.in["mesh"] = val<Mesh>(mesh);
+    vt->compute(v);
+    auto h = v.out.at("hits").as<VoxelHits>();
+    sampling = h->sampling;
+    int lo = 1 << 30, hi = -(1 << 30);
+    for (auto& c : h->coords)
+      if (c[0] <= 0) {  // > 3.3 voxels from the vertical quad (x = 2.2): only the plane z = 0.5 (index 1.0) is seen
+        lo = std::min(lo, c[2]);
+        hi = std::max(hi, c[2]);
+      }
+    return std::make_pair(lo, hi);
+  };
+  std::string s0, s6;
+  auto r0 = zRange({{"origin_sigma", 0.0}}, s0);
+  auto r6 = zRange({}, s6);
+  EXPECT_GE(r0.first, -1);  // |k + 1/2 - 1| <= 1.5
+  EXPECT_LE(r0.second, 2);
+  EXPECT_LT(r6.first, -1);  // the Gaussian reaches further (3.3 voxels: layers -2 and 3 are reachable)
+  EXPECT_GT(r6.second - r6.first, r0.second - r0.first);
+  EXPECT_EQ(s0, "sobol origin_sigma=0");
+  EXPECT_EQ(s6, "sobol");
+}

@@ -471,3 +471,85 @@ TEST(Voxelize, DensityFitCacheReusesExactlyTheUnchangedBlocks) {
   EXPECT_EQ(size_t(made), touched.size());
   EXPECT_TRUE(same(r, aggregateHits(hits, FaceAttributes::fromMesh(rough), ap, intr)));
 }
+
+// Issue #8 (coverage bias growing with the level): the width of the voxelization's low-pass kernel in
+// closed form. For an opaque plane, a ray of length l whose origin is at signed distance w from the plane
+// (direction cosine μ uniform in [-1, 1]) hits it with probability (1 − |w|/l)/2 for |w| < l: a triangle
+// of mass l/2 and variance l²/6. The origin offset along the normal is cube ⊗ N(0, σ) truncated at 3σ,
+// variance 1/12 + c·σ² (c = 1 − 6φ(3)/(2Φ(3) − 1) for the truncation). So Σ_z Pocc = 1/2 for every σ
+// (Sec. 5.3: artifact-free), and the Pocc profile across the plane has variance (1/12 + cσ² + 1/6) r²:
+// 0.600 r² for Algorithm 1's σ = 0.6, 0.25 r² for the plain cube pdf. Averaging over 8 sub-voxel plane
+// offsets turns the sum over voxel centres into the integral. Both samplers, σ in {0, 0.3, 0.6}.
+TEST(Voxelize, PrefilterVarianceClosedForm) {
+  const double phi3 = std::exp(-4.5) / std::sqrt(2 * M_PI), mass3 = std::erf(3 / std::sqrt(2.0));
+  const double c = 1 - 6 * phi3 / mass3;
+  for (Sampling sm : {Sampling::Random, Sampling::Sobol})
+    for (double sigma : {0.0, 0.3, 0.6}) {
+      double m0 = 0, m2 = 0;
+      int columns = 0;
+      for (int k = 0; k < 8; ++k) {
+        const double zp = 0.0625 + k / 8.0;
+        VoxelizeParams p;
+        p.voxelSize = 1.0;
+        p.rays = 256;
+        p.seed = 11 + k;
+        p.sampling = sm;
+        p.originSigma = sigma;
+        Interrupter intr;
+        auto h = voxelize(plane(0, 16, 0, 16, zp), p, intr);
+        double mk = 0;
+        for (size_t v = 0; v < h.voxelCount(); ++v) {
+          auto cc = h.coords[v];
+          if (cc[0] < 5 || cc[0] > 10 || cc[1] < 5 || cc[1] > 10) continue;  // 6x6 columns away from the rim
+          const double pocc = double(h.hits[v]) / h.rays[v], d = (cc[2] + 0.5) - zp;
+          mk += pocc;
+          m2 += pocc * d * d;
+        }
+        // Fig. 11 at every offset, not only on average: Σ Pocc does not depend on the plane's position.
+        // (Binomial s.d. of the 36-column mean: ~0.007.)
+        EXPECT_NEAR(mk / 36, 0.5, 0.03) << samplingName(sm) << " sigma " << sigma << " offset " << zp;
+        m0 += mk;
+        columns += 36;
+      }
+      const double mass = m0 / columns, var = m2 / m0, expected = 1.0 / 12 + c * sigma * sigma + 1.0 / 6;
+      std::printf("%s sigma=%.1f: sum Pocc per column %.4f (1/2), profile variance %.4f (closed form %.4f)\n",
+                  samplingName(sm), sigma, mass, var, expected);
+      EXPECT_NEAR(mass, 0.5, 0.01) << samplingName(sm) << " sigma " << sigma;
+      EXPECT_NEAR(var, expected, 0.03 * expected) << samplingName(sm) << " sigma " << sigma;
+    }
+}
+
+TEST(Voxelize, OriginSigmaOutOfRangeIsAParamError) {
+  VoxelizeParams p;
+  p.voxelSize = 1.0;
+  p.originSigma = -0.1;
+  Interrupter intr;
+  EXPECT_THROW(voxelize(plane(0, 1, 0, 1, 0.5), p, intr), ParamError);
+  p.originSigma = 2.5;
+  EXPECT_THROW(voxelize(plane(0, 1, 0, 1, 0.5), p, intr), ParamError);
+}
+
+// A non-default origin σ keeps the records independent of the thread count (the per-σ Sobol table is
+// built once and shared).
+TEST(Voxelize, OriginSigmaDeterministicForThreadCounts) {
+  for (Sampling sm : {Sampling::Random, Sampling::Sobol}) {
+    VoxelizeParams p;
+    p.voxelSize = 0.25;
+    p.rays = 32;
+    p.seed = 5;
+    p.sampling = sm;
+    p.originSigma = 0.0;
+    Interrupter intr;
+    auto run = [&](int threads) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+      auto h = voxelize(plane(0, 4, 0, 3, 0.4), p, intr);
+      ByteWriter w;
+      serializeVoxelHits(h, w);
+      return w.take();
+    };
+    const std::string one = run(1), two = run(2);
+    EXPECT_EQ(one, two) << samplingName(sm);
+    p.originSigma = 0.6;
+    EXPECT_NE(run(2), two) << samplingName(sm);
+  }
+}
