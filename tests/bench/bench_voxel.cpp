@@ -263,7 +263,9 @@ void BM_VoxelizeNodePath(benchmark::State& state, std::string name, int res, Tra
 }
 
 // The whole level through voxelize() (candidates + BVH + ray casting), measured, not extrapolated.
-void BM_VoxelizeFullLevel(benchmark::State& state, std::string name, int res) {
+// sigma < 0: the case's params (random, 200 rays, Algorithm 1's sigma); else sobol with `nRays` rays at origin_sigma = sigma
+// (the chain graphs' setting is sobol 128 at sigma 0: the narrower origin support also means fewer candidate voxels).
+void BM_VoxelizeFullLevel(benchmark::State& state, std::string name, int res, double sigma, int nRays) {
   std::string path = scenePath(name);
   if (!std::filesystem::exists(path)) {
     state.SkipWithError(("missing asset " + path).c_str());
@@ -272,8 +274,14 @@ void BM_VoxelizeFullLevel(benchmark::State& state, std::string name, int res) {
   Case* c = getCase(name, res);
   Interrupter intr;
   size_t voxels = 0, rays = 0;
+  VoxelizeParams p = c->p;
+  if (sigma >= 0) {
+    p.sampling = Sampling::Sobol;
+    p.rays = nRays;
+    p.originSigma = sigma;
+  }
   for (auto _ : state) {
-    auto h = voxelize(c->soup, c->p, intr);
+    auto h = voxelize(c->soup, p, intr);
     voxels = h.voxelCount();
     rays = h.raysCast;
   }
@@ -281,7 +289,8 @@ void BM_VoxelizeFullLevel(benchmark::State& state, std::string name, int res) {
   state.counters["voxels_nonempty"] = double(voxels);
   state.counters["rays"] = double(rays);
   state.counters["Mrays_s_core"] = benchmark::Counter(double(rays) * 1e-6 / threads, benchmark::Counter::kIsIterationInvariantRate);
-  state.SetLabel(name + "@" + std::to_string(res));
+  state.SetLabel(name + "@" + std::to_string(res) +
+                 (sigma >= 0 ? " sobol" + std::to_string(nRays) + " origin_sigma " + std::to_string(sigma).substr(0, 3) : std::string()));
 }
 
 // VoxelAggregate's replay (paper Sec. 5.2, 5.4): from a whole level's Voxelize record (default 200
@@ -359,8 +368,13 @@ int registerAll() {
   for (std::string name : {"oak_medium", "oak_film"})
     for (int res : {64, 128})
       benchmark::RegisterBenchmark(("BM_VoxelizeFullLevel/" + name + "/" + std::to_string(res)).c_str(), BM_VoxelizeFullLevel,
-                                   name, res)
+                                   name, res, -1.0, 0)
           ->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+  // Voxelize's origin_sigma side by side (Algorithm 1's 0.6 vs the chain graphs' 0), sobol 128 rays.
+  for (double sigma : {0.6, 0.0})
+    benchmark::RegisterBenchmark(("BM_VoxelizeFullLevel/oak_medium/128/sobol128_sigma" + std::to_string(sigma).substr(0, 3)).c_str(),
+                                 BM_VoxelizeFullLevel, "oak_medium", 128, sigma, 128)
+        ->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
   // (oak_film only at 64: its 128 record alone costs ~10^8 rays to build.)
   for (auto [name, res] : std::vector<std::pair<std::string, int>>{{"oak_medium", 64}, {"oak_medium", 128}, {"oak_film", 64}})
       benchmark::RegisterBenchmark(("BM_VoxelAggregateReplay/" + name + "/" + std::to_string(res)).c_str(),
