@@ -114,8 +114,7 @@ TEST(ExportObj, CutoutFacesKeepUvsAndAlphaMapThroughAReRead) {
     }
   }
   EXPECT_EQ(cutoutMats.size(), 1u);
-  // Four corners of the cut-out card are distinct values, six corner uses: vt are deduplicated by value.
-  EXPECT_EQ(s.uvs.size(), 6u);  // this fixture's corner UVs are all distinct (per face, per corner)
+  EXPECT_EQ(s.uvs.size(), 6u);  // the two cut-out faces' six corner UVs are all distinct in this fixture
 }
 
 TEST(ExportObj, CoverageModeWritesNoUvsOrTextures) {
