@@ -3,9 +3,9 @@
 // compact storage accounting. Conventions: lod_export.hpp.
 #include "export/ManifestLevel.hpp"
 
-#include <algorithm>
 #include <filesystem>
 
+#include "common/alpha_maps.hpp"
 #include "export/lod_export.hpp"
 #include "lodgraph/data/facedata.hpp"
 #include "lodgraph/data/files.hpp"
@@ -155,22 +155,9 @@ NodeType makeManifestLevelNodeType() {
                    {"obj_files", filesJson(obj.get())},
                    {"bytes_on_disk", filesBytes(ply.get())},
                    {"compact_bytes", lodexport::compactMeshBytes(nv, nf)}};
-    {
-      // Cut-outs: faces whose material has an alpha map (ExportObj keeps their UVs and the map).
-      size_t cut = 0;
-      std::vector<std::string> maps;
-      for (auto f : mesh->om.faces()) {
-        const int32_t mi = mesh->om.property(mesh->material, f);
-        if (mi < 0 || size_t(mi) >= mesh->materials.size()) continue;
-        const std::string& p = mesh->materials[size_t(mi)].alphaMap.path;
-        if (p.empty()) continue;
-        ++cut;
-        if (std::find(maps.begin(), maps.end(), p) == maps.end()) maps.push_back(p);
-      }
-      std::sort(maps.begin(), maps.end());
-      lvl["mesh"]["cutout_triangles"] = cut;
-      lvl["mesh"]["alpha_maps"] = maps;
-    }
+    // Cut-outs: faces whose material has an alpha map (ExportObj keeps their UVs and the map).
+    lvl["mesh"]["cutout_triangles"] = lodexport::cutoutFaceCount(*mesh);
+    lvl["mesh"]["alpha_maps"] = alpha::alphaTextureFiles(*mesh);
     const size_t voxels = vstats->data.value("voxels", size_t(0));
     lvl["voxels"] = {{"count", voxels},
                      {"voxel_size", vs},

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <map>
 
+#include "common/alpha_maps.hpp"
 #include "lodgraph/error.hpp"
 
 namespace lodgraph::lodexport {
@@ -55,15 +56,20 @@ void appendf(std::string& s, const char* fmt, double a, double b, double c) {
 
 }  // namespace
 
+int cutoutMaterial(const Mesh& m, TriMesh::FaceHandle f) {
+  const int32_t mi = m.om.property(m.material, f);
+  if (mi < 0 || size_t(mi) >= m.materials.size() || m.materials[size_t(mi)].alphaMap.path.empty()) return -1;
+  return mi;
+}
+
+size_t cutoutFaceCount(const Mesh& m) {
+  size_t n = 0;
+  for (auto f : m.om.faces()) n += cutoutMaterial(m, f) >= 0;
+  return n;
+}
+
 ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, const ObjCutouts* cutouts) {
   if (levels < 2 || levels > 256) throw ParamError("albedo_levels", "must be in [2, 256]");
-  // A face keeps its cut-out if its material has an alpha map (cut-out mode only).
-  auto cutoutMaterial = [&](TriMesh::FaceHandle f) -> int {
-    if (!cutouts) return -1;
-    const int32_t mi = m.om.property(m.material, f);
-    if (mi < 0 || size_t(mi) >= m.materials.size() || m.materials[size_t(mi)].alphaMap.path.empty()) return -1;
-    return mi;
-  };
   struct Group {
     std::array<int, 3> q;
     int material;  // -1: per-face coverage; else the cut-out material
@@ -79,7 +85,7 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
     const Rgb& a = m.om.property(m.albedo, f);
     std::array<int, 3> q;
     for (int c = 0; c < 3; ++c) q[c] = int(std::lround(srgbEncode(a[c]) * float(levels - 1)));
-    const int cm = cutoutMaterial(f);
+    const int cm = cutouts ? cutoutMaterial(m, f) : -1;  // a face keeps its cut-out (cut-out mode only)
     if (cm >= 0) ++out.cutoutFaces;
     auto [it, added] = index.emplace(std::make_pair(q, cm), groups.size());
     if (added) groups.push_back({q, cm});
@@ -139,11 +145,9 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
       std::snprintf(buf, sizeof buf, "d %.6g\nillum 2\n", double(mat.opacity));
       mtl += buf;
       mtl += "map_d " + mapPath(mat.alphaMap.path) + "\n";
-      out.alphaMaps.push_back(mat.alphaMap.path);
     }
   }
-  std::sort(out.alphaMaps.begin(), out.alphaMaps.end());
-  out.alphaMaps.erase(std::unique(out.alphaMaps.begin(), out.alphaMaps.end()), out.alphaMaps.end());
+  if (out.cutoutFaces) out.alphaMaps = alpha::alphaTextureFiles(m);
   std::string& obj = out.obj;
   obj.reserve(m.vertexCount() * 40 + m.faceCount() * 30);
   obj = "# lodgraph ExportObj: " + std::to_string(m.vertexCount()) + " vertices, " + std::to_string(m.faceCount()) +
