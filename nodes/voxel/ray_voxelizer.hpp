@@ -65,7 +65,7 @@ struct VoxelizeParams {
   int rays = 200;                       // rays per candidate voxel (1..65535)
   uint64_t seed = 0;
   Sampling sampling = Sampling::Random;
-  // σ of the Gaussian part of the origin pdf (random/sobol), in voxel sizes, in [0, kAlgorithm1Sigma]:
+  // σ of the Gaussian part of the origin pdf (random/sobol), in voxel sizes, in [0, 2]:
   // D_i = cube ⊗ N(0, σ) keeps Σ_i D_i constant for any σ (Sec. 5.3; σ = 0 is the paper's plain cube
   // pdf). It widens the low-pass kernel of the voxelization: the Pocc profile of an opaque plane has
   // variance r²/12 + σ²r² + l²/6 along its normal (test Voxelize.PrefilterVarianceClosedForm), and in the
