@@ -1,6 +1,7 @@
 // PLY writer (lodgraph face attributes) and general PLY reader. See ply.hpp.
 #include "common/ply.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -43,6 +44,20 @@ std::string writePlyBytes(const Mesh& m, const PlyOptions& opt) {
   if (opt.attributes)
     for (const char* n : kFaceFloatNames) out += std::string("property float ") + n + "\n";
   if (!opt.faceColors.empty()) out += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  // Cut-outs: per-face alpha map index (into the sorted alpha map files of the used materials), -1 if none.
+  std::vector<int32_t> faceMap;
+  if (!opt.alphaMaps.empty()) {
+    const auto& files = opt.alphaMaps;
+    faceMap.assign(om.n_faces(), -1);
+    for (auto f : om.faces()) {
+      const int32_t mi = om.property(m.material, f);
+      if (mi < 0 || size_t(mi) >= m.materials.size()) continue;
+      const std::string& path = m.materials[size_t(mi)].alphaMap.path;
+      auto it = std::lower_bound(files.begin(), files.end(), path);
+      if (!path.empty() && it != files.end() && *it == path) faceMap[size_t(f.idx())] = int32_t(it - files.begin());
+    }
+    out += "property list uchar float texcoord\nproperty int alpha_map\n";
+  }
   out += "end_header\n";
   out.reserve(out.size() + om.n_vertices() * 12 + om.n_faces() * (13 + 52 + 3));
   for (auto v : om.vertices()) {
@@ -63,6 +78,17 @@ std::string writePlyBytes(const Mesh& m, const PlyOptions& opt) {
     }
     if (!opt.faceColors.empty())
       for (uint8_t c : opt.faceColors[f.idx()]) put<uint8_t>(out, c);
+    if (!faceMap.empty()) {
+      const int32_t k = faceMap[size_t(f.idx())];
+      put<uint8_t>(out, k >= 0 ? 6 : 0);
+      if (k >= 0)
+        for (auto h : om.fh_range(f)) {
+          const auto tc = om.texcoord2D(h);
+          put<float>(out, tc[0]);
+          put<float>(out, tc[1]);
+        }
+      put<int32_t>(out, k);
+    }
   }
   return out;
 }
@@ -248,7 +274,7 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
   std::vector<float> faceAttr[13];
   bool faceAttrPresent[13] = {};
   std::vector<uint32_t> vertexIndices;
-  std::vector<int32_t> perVertexUv;
+  bool vertexUv = false;  // s.uvs[0, nv) are per-vertex UVs (face texcoord lists append after them)
   for (const Element& el : elems) {
     if (el.name != "vertex" && el.name != "face" && el.props.empty()) continue;  // nothing to read
     checkElementCount(el, fmt, src.remaining(), name);
@@ -268,6 +294,7 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
       const bool uv = iu >= 0 && iv >= 0;
       s.positions.resize(el.count);
       if (uv) s.uvs.resize(el.count);
+      vertexUv = uv;
       std::vector<double> vals(el.props.size());
       for (size_t i = 0; i < el.count; ++i) {
         for (size_t k = 0; k < el.props.size(); ++k) {
@@ -340,7 +367,7 @@ io::MeshSoup readPlySoup(std::string_view d, const std::string& name) {
             if (faceTex) {
               sc.uv = int32_t(s.uvs.size());
               s.uvs.emplace_back(tex[2 * j], tex[2 * j + 1]);
-            } else if (!s.uvs.empty() && s.uvs.size() >= nv) {
+            } else if (vertexUv) {
               sc.uv = int32_t(poly[j]);
             }
             s.corners.push_back(sc);

@@ -8,6 +8,9 @@
 //                      float albedo_r, albedo_g, albedo_b, specular_r, specular_g, specular_b,
 //                      float sggx_xx, sggx_yy, sggx_zz, sggx_xy, sggx_xz, sggx_yz, coverage,
 //                      [uchar red, green, blue]   (when PlyOptions::faceColors is set)
+//                      [list uchar float texcoord, int alpha_map]   (PlyOptions::alphaMaps not empty: a face
+//                      whose material's alpha map is in that list gets its 3 corner UVs (u0 v0 u1 v1 u2 v2)
+//                      and the map's index in the list; other faces: an empty list and -1)
 #pragma once
 #include <array>
 #include <cstdint>
@@ -26,6 +29,9 @@ struct PlyOptions {
   // else one entry per face.
   std::vector<std::array<uint8_t, 3>> faceColors;
   std::string comment;  // optional header comment
+  // Cut-outs: the sorted alpha map files (ExportPly passes alpha::alphaTextureFiles(mesh), the manifest's
+  // mesh.alpha_maps); empty: no texcoord / alpha_map properties.
+  std::vector<std::string> alphaMaps;
 };
 
 // Throws ComputeError if faceColors has the wrong size.

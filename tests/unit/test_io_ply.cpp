@@ -1,4 +1,5 @@
 // PLY writer/reader round trips (lodgraph → lodgraph, lodgraph → OpenMesh) and the preview renderer.
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -156,4 +157,73 @@ TEST(Preview, DeterministicZBufferedRasterAndPng) {
   EXPECT_EQ(px[(24 * 64 + 32) * 3 + 0], 255);
   EXPECT_EQ(px[(24 * 64 + 32) * 3 + 1], 0);
   EXPECT_EQ(encodePng(a, false), png);
+}
+
+// Cut-out faces (material with an alpha map) carry their corner UVs and the index of their alpha map in
+// PlyOptions::alphaMaps; the other faces an empty texcoord list and -1. Oracle: lodgraph's reader (UVs, and the
+// per-face attributes after the new properties stay aligned) and a hand walk of the binary face records.
+TEST(Ply, CutoutFacesCarryUvsAndAlphaMapIndex) {
+  Mesh m;
+  for (const char* mapPath : {"/maps/b.png", "/maps/a.png", ""}) {
+    Material mat;
+    mat.alphaMap.path = mapPath;
+    m.materials.push_back(mat);
+  }
+  std::vector<TriMesh::VertexHandle> v;
+  for (int q = 0; q < 3; ++q)
+    for (int i = 0; i < 4; ++i) v.push_back(m.om.add_vertex({double(i & 1) + 2.0 * q, double(i >> 1), 0}));
+  for (int q = 0; q < 3; ++q)
+    for (int t = 0; t < 2; ++t) {
+      const int b = 4 * q;
+      auto f = t == 0 ? m.addTriangle(v[size_t(b)], v[size_t(b + 1)], v[size_t(b + 3)])
+                      : m.addTriangle(v[size_t(b)], v[size_t(b + 3)], v[size_t(b + 2)]);
+      ASSERT_TRUE(f.is_valid());
+      m.om.property(m.material, f) = q;
+      m.om.property(m.albedo, f) = {0.1f * float(f.idx()), 0.5f, 0.25f};
+      int k = 0;
+      for (auto h : m.om.fh_range(f)) {
+        m.om.set_texcoord2D(h, OpenMesh::Vec2f(0.1f * float(f.idx()) + 0.01f * float(k), 0.03f * float(k)));
+        ++k;
+      }
+    }
+  PlyOptions o;
+  o.alphaMaps = {"/maps/a.png", "/maps/b.png"};
+  const std::string bytes = writePlyBytes(m, o);
+  EXPECT_NE(bytes.find("property list uchar float texcoord\nproperty int alpha_map\nend_header\n"), std::string::npos);
+  EXPECT_EQ(writePlyBytes(m).find("texcoord"), std::string::npos) << "no alpha maps given: the version 1 layout";
+
+  io::MeshSoup s = readPlySoup(bytes, "mem.ply");
+  ASSERT_EQ(s.trianglesRead(), m.faceCount());
+  for (auto f : m.om.faces()) {
+    const size_t t = size_t(f.idx());
+    const bool cut = t < 4;  // quads 0 and 1
+    int k = 0;
+    for (auto h : m.om.fh_range(f)) {
+      const io::SoupCorner& c = s.corners[3 * t + size_t(k++)];
+      if (cut) {
+        ASSERT_GE(c.uv, 0);
+        EXPECT_EQ(s.uvs[size_t(c.uv)], m.om.texcoord2D(h)) << "face " << t;
+      } else {
+        EXPECT_EQ(c.uv, -1) << "face " << t << " has no cut-out";
+      }
+    }
+  }
+  Mesh r = readPlyMesh(bytes, "mem.ply");
+  for (auto f : m.om.faces()) EXPECT_EQ(r.om.property(r.albedo, f), m.om.property(m.albedo, f));
+
+  // The alpha_map values, walking the binary face records: uchar 3, 3 int, 13 float, uchar n, n float, int.
+  size_t p = bytes.find("end_header\n") + 11 + 12 * m.vertexCount();
+  std::vector<int32_t> maps;
+  for (size_t f = 0; f < m.faceCount(); ++f) {
+    ASSERT_EQ(uint8_t(bytes[p]), 3);
+    p += 1 + 12 + 52;
+    const size_t n = uint8_t(bytes[p]);
+    p += 1 + 4 * n;
+    int32_t k;
+    std::memcpy(&k, bytes.data() + p, 4);
+    p += 4;
+    maps.push_back(k);
+  }
+  EXPECT_EQ(p, bytes.size());
+  EXPECT_EQ(maps, (std::vector<int32_t>{1, 1, 0, 0, -1, -1}));  // b.png is index 1 of the sorted list
 }
