@@ -9,6 +9,13 @@
 
 namespace lodgraph {
 
+namespace {
+// The OBJ's absolute folder: alpha maps are named relative to it (an input of the output bytes).
+std::string objFolder(const std::string& objPath) {
+  return std::filesystem::absolute(std::filesystem::path(objPath)).parent_path().lexically_normal().string();
+}
+}  // namespace
+
 NodeType makeExportObjNodeType() {
   NodeType t;
   t.name = "ExportObj";
@@ -39,10 +46,7 @@ NodeType makeExportObjNodeType() {
   // The MTL names alpha maps relative to the OBJ's folder: the absolute folder is part of the output.
   t.hashExtra = [](HashContext& h) {
     if (h.params().value("cutouts", std::string("alpha_maps")) != "alpha_maps") return;
-    const std::string dir = std::filesystem::absolute(std::filesystem::path(h.params().at("path").get<std::string>()))
-                                .parent_path()
-                                .lexically_normal()
-                                .string();
+    const std::string dir = objFolder(h.params().at("path").get<std::string>());
     h.addExternal("obj folder", hashBytes(dir));
   };
   t.compute = [](ComputeContext& ctx) {
@@ -51,7 +55,7 @@ NodeType makeExportObjNodeType() {
     std::filesystem::path mtl = obj;
     mtl.replace_extension(".mtl");
     if (mtl == obj) throw ParamError("path", "must not end in .mtl");
-    lodexport::ObjCutouts cut{std::filesystem::absolute(obj).parent_path().lexically_normal().string()};
+    lodexport::ObjCutouts cut{objFolder(obj.string())};
     const bool cutouts = ctx.getString("cutouts") == "alpha_maps";
     auto files = lodexport::writeObj(*mesh, mtl.filename().string(), int(ctx.getInt("albedo_levels")), cutouts ? &cut : nullptr);
     ctx.log().info(std::to_string(mesh->faceCount()) + " triangles (" + std::to_string(files.cutoutFaces) + " with cut-outs), " +

@@ -200,20 +200,23 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
       current = g;
     }
     const bool withVt = groups[g].material >= 0;
-    char* e = buf;
-    *e++ = 'f';
+    auto number = [&obj](uint32_t x) {
+      char d[12];
+      obj.append(d, size_t(std::to_chars(d, d + sizeof d, x).ptr - d));
+    };
+    obj += 'f';
     int k = 0;
     for (auto v : m.om.fv_range(f)) {
-      *e++ = ' ';
-      e = std::to_chars(e, buf + sizeof buf, v.idx() + 1).ptr;
-      if (withVt && k < 3) {
-        *e++ = '/';
-        e = std::to_chars(e, buf + sizeof buf, cornerVt[3 * size_t(f.idx()) + size_t(k)]).ptr;
+      if (k == 3) break;  // triangles
+      obj += ' ';
+      number(uint32_t(v.idx() + 1));
+      if (withVt) {
+        obj += '/';
+        number(cornerVt[3 * size_t(f.idx()) + size_t(k)]);
       }
       ++k;
     }
-    *e++ = '\n';
-    obj.append(buf, size_t(e - buf));
+    obj += '\n';
   }
   return out;
 }
