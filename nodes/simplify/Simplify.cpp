@@ -16,11 +16,11 @@ NodeType makeSimplifyNodeType() {
   registerCollapseRecordType();
   NodeType t;
   t.name = "Simplify";
-  t.version = 2;  // 2: compact collapse structure + indexed heap (same rules; collapse order may differ)
+  t.version = 3;  // 3: tie break by first corner in face order (was the kernel edge index); 2: compact structure
   t.category = "mesh";
   t.doc =
       "Macro-surface simplification by edge collapse (Loubet & Neyret 2017, Sec. 4.1), resolution-based: collapses "
-      "edges among macro-surface faces, cheapest QEM cost first (ties by edge index), until no legal collapse is "
+      "edges among macro-surface faces, cheapest QEM cost first (ties by the edge's first corner in face order, so the result does not depend on how the input mesh was built or loaded), until no legal collapse is "
       "left. Legal: the edge and every resulting edge are no longer than `resolution`, the link condition holds "
       "(manifold output), no surviving face flips or degenerates, and the optional `max_error` guard holds. "
       "Sub-resolution faces are untouched; vertices touching a sub-resolution face, mesh-boundary vertices "

@@ -402,8 +402,11 @@ struct VolumeSums {
 // comes from corner k+2 (the corner order of the input's halfedge_handle(f), so output corners keep the
 // input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). It holds the active region
 // only (free vertices, their neighbours, the faces touching them), with local vertex / face / edge ids in
-// input order: edge ids rank as the input's OpenMesh edge indices (the tie break); a collapse merges two
-// pairs of edges and the edge incident to `to` keeps its id.
+// input order. Edge ids are numbered by the edge's first corner in face order (face index, then corner k of
+// the face's corner order), and that corner's halfedge represents the edge: the tie break and the collapse
+// direction then depend only on the face list, not on how the input kernel numbered its edges (a mesh read
+// from a file and the same mesh loaded from the cache, whose edge numbering differs, give the same bytes).
+// A collapse merges two pairs of edges and the edge incident to `to` keeps its id.
 // Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of non-manifold
 // (locked) vertices enumerable too.
 constexpr uint32_t kNone = 0xffffffffu;
@@ -511,8 +514,8 @@ class Simplifier {
   }
 
   // The loop works on the active region only: the free vertices and their neighbours (V1), every face
-  // touching V1 (F1) and the corners of F1, renumbered in input order (local ids; edges too, so edge-id tie
-  // breaks keep their order). Nothing outside can change or matter: a face with no V1 corner has three
+  // touching V1 (F1) and the corners of F1, renumbered in input order (local ids; edges by their first corner,
+  // see above). Nothing outside can change or matter: a face with no V1 corner has three
   // locked corners, is never deleted nor moved, and its edges are never collapsible; the neighbours of a
   // free vertex stay in V1 after any collapse; every one-ring the loop reads for a decision (those of the
   // free vertices and of their neighbours) is complete in F1 (corners of F1 outside V1 have partial lists:
@@ -571,27 +574,26 @@ class Simplifier {
       if (vs[v] & kInF1) vLocal_[v] = uint32_t(gV_.size()), gV_.push_back(uint32_t(v));
     const size_t nl = gV_.size(), nfl = gF_.size();
     // Local structure: corners, opposite halfedges (kNone: boundary, or outside F1, which only happens on an
-    // edge with no V1 endpoint, never queried), edges renumbered in input edge order.
+    // edge with no V1 endpoint, never queried), edges numbered by their first corner in face order.
     fv_.resize(3 * nfl), opp_.assign(3 * nfl, kNone), edgeOf_.resize(3 * nfl);
     std::vector<uint32_t> eLocal(ne, kNone), omHe(3 * nfl), count(nl, 0);
+    uint32_t nel = 0;
     for (size_t lf = 0; lf < nfl; ++lf) {
       HH h = iom_.halfedge_handle(FH(int(gF_[lf])));
       for (uint32_t k = 0; k < 3; ++k) {
         const uint32_t he = uint32_t(3 * lf + k), v = vLocal_[gfv_[3 * size_t(gF_[lf]) + k]];
         fv_[he] = v, ++count[v];
         omHe[he] = uint32_t(h.idx());
-        eLocal[uint32_t(h.idx()) >> 1] = 0;
+        uint32_t& le = eLocal[uint32_t(h.idx()) >> 1];
+        if (le == kNone) le = nel++;  // edges ranked by their first corner in face order (see above)
         h = iom_.next_halfedge_handle(h);
       }
     }
-    uint32_t nel = 0;
-    for (size_t e = 0; e < ne; ++e)
-      if (eLocal[e] != kNone) eLocal[e] = nel++;
     heOf_.assign(nel, kNone);
     for (size_t he = 0; he < 3 * nfl; ++he) {
       const uint32_t oh = omHe[he], le = eLocal[oh >> 1];
       edgeOf_[he] = le;
-      if (!(oh & 1) || heOf_[le] == kNone) heOf_[le] = uint32_t(he);  // the input's halfedge 2e first, as before
+      if (heOf_[le] == kNone) heOf_[le] = uint32_t(he);  // the edge's first corner in face order
       const HH ho{int(oh ^ 1u)};
       const FH fo = iom_.face_handle(ho);
       if (!fo.is_valid() || fLocal[fo.idx()] == kNone) continue;

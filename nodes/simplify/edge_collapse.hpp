@@ -25,7 +25,8 @@
 //   - A collapse is legal iff: the collapsed edge and every resulting edge are no longer than r; the link
 //     condition holds (the checks of OpenMesh's is_collapse_ok, on the compact structure: output stays a 2-manifold); no surviving face flips
 //     (old·new normal > 0) or degenerates; the optional max_error guard holds.
-//   - Priority: QEM cost (area-weighted plane quadrics), ties broken by edge index. Deterministic.
+//   - Priority: QEM cost (area-weighted plane quadrics), ties broken by the edge's first corner in face order
+//     (independent of the kernel's edge numbering: a cache-loaded input gives the same bytes). Deterministic.
 #pragma once
 #include <cstdint>
 #include <memory>

@@ -194,6 +194,24 @@ TEST(Chain, LevelParamRecomputesOnlyThatLevelAndLater) {
   EXPECT_EQ(ids, mustRecompute(*res.graph, h0, outputHashes(res), {"lod1/classify", "lod1/simplify", "lod1/voxelize", "lod1/manifest"}));
 }
 
+// Same inputs and params -> same bytes, whether a node's inputs were computed in the run or loaded from the
+// cache: a cache-loaded mesh has another kernel edge numbering than the reader's (deserializeMesh re-adds each
+// face from its first corner), and level 0's classification and simplification recompute here over the cached
+// asset mesh at r 1.0, where the tree's regular cylinders have exact collapse-cost ties (Simplify v2 broke them by
+// the kernel edge index and failed here). The result must equal a cold run with the same params, port for port.
+TEST(Chain, RecomputeOverCachedInputsMatchesColdRun) {
+  Chain c;
+  runChain(c.sets(), c.dir / "cache");
+  const auto sets = c.sets({{"override_level", "0"}, {"override_r", "1.0"}});
+  ChainRun warm = runChain(sets, c.dir / "cache");
+  EXPECT_EQ(warm.report.find("read")->status, "cached");
+  EXPECT_NE(warm.report.find(lod(0, "simplify"))->status, "cached");
+  ChainRun cold = runChain(sets, c.dir / "cold-cache");
+  EXPECT_EQ(cold.report.cached(), 0);
+  const auto hw = outputHashes(warm), hc = outputHashes(cold);
+  for (auto& [port, h] : hc) EXPECT_EQ(hw.at(port), h) << port;
+}
+
 // (c) + (d) A colour-only texture edit recomputes baking, the replayed pre-filtering, the voxel attribute
 // aggregation and the exports only; the result equals a cold run with the edited texture, byte for byte.
 TEST(Chain, TextureEditReplaysAttributesOnlyAndMatchesColdRun) {

@@ -770,3 +770,27 @@ TEST(Simplify, NodesReplayEqualsSimplify) {
   outB["record"].type->serialize(outB["record"].data.get(), wb);
   EXPECT_TRUE(wa.bytes() == wb.bytes());
 }
+
+// Same inputs -> same bytes whether the input mesh was built by a reader (add_face(a, b, c)) or loaded
+// from the cache (deserializeMesh re-adds faces as add_face(c, a, b): other edge numbering). Symmetric
+// meshes have exact cost ties, so the tie break must not depend on the kernel's edge numbering.
+TEST(Simplify, IndependentOfInputEdgeNumbering) {
+  for (int variant = 0; variant < 2; ++variant) {
+    Mesh m = variant == 0 ? makeSphere(4) : makeGrid(30, 0.0, 1);
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      const std::string bytes = meshBytes(m);
+      ByteReader rd(bytes);
+      auto loaded = deserializeMesh(rd);
+      ASSERT_EQ(meshBytes(*loaded), bytes);
+      Interrupter intr;
+      S::Options o;
+      o.resolution = 6.0 * maxEdge(m.om);
+      o.placement = pl;
+      auto a = S::simplifyMacroSurfaces(m, o, intr);
+      auto b = S::simplifyMacroSurfaces(*loaded, o, intr);
+      EXPECT_GT(a->ops.size(), 100u);
+      EXPECT_TRUE(recordBytes(*a) == recordBytes(*b)) << "variant " << variant << " placement " << int(pl);
+      EXPECT_TRUE(meshBytes(*S::replayPrefilter(*a, m, intr)) == meshBytes(*S::replayPrefilter(*b, *loaded, intr)));
+    }
+  }
+}
