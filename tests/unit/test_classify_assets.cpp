@@ -6,6 +6,8 @@
 #include <map>
 
 #include "classify/MacroSurfaces.hpp"
+#include "lodgraph/bytes.hpp"
+#include "lodgraph/data/mesh.hpp"
 #include "io/mesh_soup.hpp"
 #include "io/obj_reader.hpp"
 #include "test_support.hpp"
@@ -67,11 +69,17 @@ void runAsset(const std::string& name) {
   }
   std::printf("%s: %zu faces, bbox diagonal D = %.3f, trunk %zu faces of mean radius %.3f\n", name.c_str(),
               m.faceCount(), D, trunk.size(), trunkRadius);
+  // The same mesh as the cache loads it (deserializeMesh: another kernel edge numbering than the reader's).
+  ByteWriter w;
+  serializeMesh(m, w);
+  ByteReader rd(w.bytes());
+  auto loaded = deserializeMesh(rd);
   std::vector<Fractions> fr;
   std::vector<double> rs;
   for (double div : {200.0, 50.0, 12.0}) {
     const double r = D / div;
     ClassifyResult res = classifyMacroSurfaces(m, r, intr);
+    EXPECT_TRUE(classifyMacroSurfaces(*loaded, r, intr).macro == res.macro) << name << " r " << r << ": cache-loaded copy";
     size_t nl = 0, ml = 0, nb = 0, mb = 0, mt = 0;
     for (auto f : m.om.faces()) {
       int mi = m.om.property(m.material, f);
