@@ -159,6 +159,41 @@ Hash128 geometryHash(const Mesh& m) {
   return h.digest();
 }
 
+namespace {
+// The per-corner UVs of every face in corner order (3F + k, k counted from halfedge_handle(F)), and, if `h` is
+// given, geometryHash(m) from the same walk over the faces (one pass instead of two for a checked replay).
+std::vector<OpenMesh::Vec2f> cornerUVs(const Mesh& m, Hasher* h) {
+  const TriMesh& om = m.om;
+  const size_t nf = om.n_faces();
+  std::vector<OpenMesh::Vec2f> uv(3 * nf);
+  const OpenMesh::Vec2f* tc = om.htexcoords2D();
+  if (h) {
+    h->add(uint64_t(om.n_vertices()));
+    if (om.n_vertices()) h->addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
+    h->add(uint64_t(nf));
+  }
+  constexpr size_t kChunk = 3 * 1024;
+  uint32_t idx[kChunk];
+  size_t n = 0;
+  for (size_t f = 0; f < nf; ++f) {
+    const FH fh{int(f)};
+    const bool deleted = om.status(fh).deleted();  // not hashed (as geometryHash); its UVs are never read
+    HH he = om.halfedge_handle(fh);
+    for (int k = 0; k < 3; ++k) {
+      uv[3 * f + k] = tc[he.idx()];
+      if (!deleted) idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
+      he = om.next_halfedge_handle(he);
+    }
+    if (n == kChunk) {
+      if (h) h->addRaw(idx, n * 4);
+      n = 0;
+    }
+  }
+  if (n && h) h->addRaw(idx, n * 4);
+  return uv;
+}
+}  // namespace
+
 std::vector<double> gatherAttributes(const Mesh& m) {
   const TriMesh& om = m.om;
   std::vector<double> a(om.n_faces() * kChannels);
@@ -1264,14 +1299,16 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
 }
 
-std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
+// `cornerUV`: cornerUVs(attributed).
+std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed,
+                                      const std::vector<OpenMesh::Vec2f>& cornerUV, Interrupter& intr) {
   const TriMesh& iom = attributed.om;
   const Rgb* ial = iom.property(attributed.albedo).data_vector().data();
   const Rgb* isp = iom.property(attributed.specular).data_vector().data();
   const Sggx* isg = iom.property(attributed.sggx).data_vector().data();
   const float* icov = iom.property(attributed.coverage).data_vector().data();
   const int32_t* imat = iom.property(attributed.material).data_vector().data();
-  const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+  const OpenMesh::Vec2f* cuv = cornerUV.data();
   // Only the faces named by the log are filtered: they get a dense slot (in order of first use) and
   // the same arithmetic as applyOp; every other face keeps its input attributes (a float -> double ->
   // float round trip is exact, so this equals filtering all faces). Cost O(entries) + O(output faces).
@@ -1319,19 +1356,8 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
     omat[f] = imat[F];
     HH oh = om.halfedge_handle(FH(int(f)));
     const uint32_t* cs = &rec.outCornerSource[3 * f];
-    if (cs[0] % 3 == 0 && cs[1] == cs[0] + 1 && cs[2] == cs[0] + 2) {  // the three corners of one input face, in order
-      HH ih = iom.halfedge_handle(FH(int(cs[0] / 3)));
-      for (int k = 0; k < 3; ++k) {
-        om.set_texcoord2D(oh, itc[ih.idx()]);
-        oh = om.next_halfedge_handle(oh), ih = iom.next_halfedge_handle(ih);
-      }
-      continue;
-    }
     for (int k = 0; k < 3; ++k) {
-      const uint32_t src = cs[k];
-      HH ih = iom.halfedge_handle(FH(int(src / 3)));
-      for (uint32_t j = 0; j < src % 3; ++j) ih = iom.next_halfedge_handle(ih);
-      om.set_texcoord2D(oh, itc[ih.idx()]);
+      om.set_texcoord2D(oh, cuv[cs[k]]);
       oh = om.next_halfedge_handle(oh);
     }
   }
@@ -1341,15 +1367,17 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
 
 std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
   checkReplayInput(rec, attributed);
-  if (!(geometryHash(attributed) == rec.inGeometry))
+  Hasher h;
+  const auto uv = cornerUVs(attributed, &h);  // the input check and the UVs in one walk
+  if (!(h.digest() == rec.inGeometry))
     throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
                      attributed.sourceName);
-  return replayUnchecked(rec, attributed, intr);
+  return replayUnchecked(rec, attributed, uv, intr);
 }
 
 std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr) {
   checkReplayInput(rec, simplifiedInput);
-  return replayUnchecked(rec, simplifiedInput, intr);
+  return replayUnchecked(rec, simplifiedInput, cornerUVs(simplifiedInput, nullptr), intr);
 }
 
 }  // namespace simplify

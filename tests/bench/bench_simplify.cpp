@@ -226,13 +226,51 @@ void BM_ReplayLevels(benchmark::State& state) {
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
-  double best = 1e30;
+  double best = 1e30, hashT = 1e30, copyT = 1e30, floorT = 1e30;
+  const TriMesh& iom = L.mesh->om;
+  const Rgb* ial = iom.property(L.mesh->albedo).data_vector().data();
+  const Rgb* isp = iom.property(L.mesh->specular).data_vector().data();
+  const Sggx* isg = iom.property(L.mesh->sggx).data_vector().data();
+  const float* icov = iom.property(L.mesh->coverage).data_vector().data();
+  const int32_t* imat = iom.property(L.mesh->material).data_vector().data();
+  const size_t nfo = rec->outFaceSource.size();
   for (auto _ : state) {
-    const double t0 = cpuSeconds();
+    double t0 = cpuSeconds();
     auto out = S::replayPrefilter(*rec, *L.mesh, intr);
     benchmark::DoNotOptimize(out.get());
     best = std::min(best, cpuSeconds() - t0);
+    out.reset();
+    // Where the replay's time goes, timed in the same iteration: the input check (geometry hash), a copy of
+    // the record's geometry (connectivity, positions, UVs, default attributes: what the output mesh holds), and
+    // the floor of any replay that materialises its output: gathering the output's per-face attributes (56
+    // bytes a face: albedo, specular, SGGX, coverage, material) into fresh arrays.
+    t0 = cpuSeconds();
+    benchmark::DoNotOptimize(S::geometryHash(*L.mesh));
+    hashT = std::min(hashT, cpuSeconds() - t0);
+    t0 = cpuSeconds();
+    auto copy = std::make_unique<Mesh>(*rec->geometry);
+    benchmark::DoNotOptimize(copy.get());
+    copyT = std::min(copyT, cpuSeconds() - t0);
+    copy.reset();
+    t0 = cpuSeconds();
+    {
+      std::unique_ptr<Rgb[]> al(new Rgb[nfo]), sp(new Rgb[nfo]);
+      std::unique_ptr<Sggx[]> sg(new Sggx[nfo]);
+      std::unique_ptr<float[]> cov(new float[nfo]);
+      std::unique_ptr<int32_t[]> mat(new int32_t[nfo]);
+      for (size_t f = 0; f < nfo; ++f) {
+        const uint32_t F = rec->outFaceSource[f];
+        al[f] = ial[F], sp[f] = isp[F], sg[f] = isg[F], cov[f] = icov[F], mat[f] = imat[F];
+      }
+      benchmark::DoNotOptimize(al.get()), benchmark::DoNotOptimize(sp.get()), benchmark::DoNotOptimize(sg.get());
+      benchmark::DoNotOptimize(cov.get()), benchmark::DoNotOptimize(mat.get());
+    }
+    floorT = std::min(floorT, cpuSeconds() - t0);
   }
+  state.counters["hash_ms"] = hashT * 1e3;
+  state.counters["copy_ms"] = copyT * 1e3;
+  state.counters["floor_ms"] = floorT * 1e3;
+  state.counters["full_per_floor"] = full / floorT;  // the largest speed-up a replay that writes its output can have
   state.counters["faces_in"] = double(st.inputFaces);
   state.counters["macro_faces"] = double(st.macroFaces);
   state.counters["collapses"] = double(st.collapses);
