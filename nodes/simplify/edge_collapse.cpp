@@ -336,6 +336,10 @@ class EdgeHeap {
   double key(uint32_t e) const { return h_[pos_[e]].k; }
   bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
   void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
+  // The item of e (after prefetch(e) had time to land): set(e) then does not wait on it.
+  void prefetchItem(uint32_t e) const {
+    if (pos_[e] != kAbsent) __builtin_prefetch(&h_[pos_[e]]);
+  }
   // Bulk load (then call heapify once).
   void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back({k, e}); }
   void heapify() {
@@ -452,39 +456,48 @@ class VertexFaces {
  public:
   void init(const std::vector<uint32_t>& count) {
     const size_t n = count.size();
-    off_.resize(n), cnt_.assign(n, 0), cap_.resize(n);
+    slot_.resize(n);
     size_t total = 0;
-    for (size_t v = 0; v < n; ++v) off_[v] = uint32_t(total), cap_[v] = count[v] + 4, total += cap_[v];
+    for (size_t v = 0; v < n; ++v) slot_[v] = {uint32_t(total), 0, count[v] + 4, 0}, total += slot_[v].cap;
     if (total > UINT32_MAX) throw ComputeError("Simplify: mesh too large for the vertex-face lists");
     pool_.resize(total);
   }
-  uint32_t size(uint32_t v) const { return cnt_[v]; }
-  void prefetch(uint32_t v) const { __builtin_prefetch(&cnt_[v]), __builtin_prefetch(&off_[v]); }
-  const uint32_t* data(uint32_t v) const { return pool_.data() + off_[v]; }
+  uint32_t size(uint32_t v) const { return slot_[v].cnt; }
+  void prefetch(uint32_t v) const { __builtin_prefetch(&slot_[v]); }
+  void prefetchList(uint32_t v) const { __builtin_prefetch(pool_.data() + slot_[v].off); }
+  const uint32_t* data(uint32_t v) const { return pool_.data() + slot_[v].off; }
   void add(uint32_t v, uint32_t f) {
-    if (cnt_[v] == cap_[v]) {  // relocate to the end of the pool with twice the capacity
+    Slot& s = slot_[v];
+    if (s.cnt == s.cap) {  // relocate to the end of the pool with twice the capacity
       const size_t o = pool_.size();
-      if (o + 2 * size_t(cap_[v]) > UINT32_MAX) throw ComputeError("Simplify: vertex-face pool overflow");
-      pool_.resize(o + 2 * size_t(cap_[v]));
-      std::copy_n(pool_.begin() + off_[v], cnt_[v], pool_.begin() + o);
-      off_[v] = uint32_t(o), cap_[v] *= 2;
+      if (o + 2 * size_t(s.cap) > UINT32_MAX) throw ComputeError("Simplify: vertex-face pool overflow");
+      pool_.resize(o + 2 * size_t(s.cap));
+      std::copy_n(pool_.begin() + s.off, s.cnt, pool_.begin() + o);
+      s.off = uint32_t(o), s.cap *= 2;
     }
-    pool_[off_[v] + cnt_[v]++] = f;
+    pool_[s.off + s.cnt++] = f;
   }
   void remove(uint32_t v, uint32_t f) {  // order-preserving
-    uint32_t* d = pool_.data() + off_[v];
-    const uint32_t n = cnt_[v];
+    Slot& s = slot_[v];
+    uint32_t* d = pool_.data() + s.off;
+    const uint32_t n = s.cnt;
     for (uint32_t i = 0; i < n; ++i)
       if (d[i] == f) {
         std::copy(d + i + 1, d + n, d + i);
-        --cnt_[v];
+        --s.cnt;
         return;
       }
   }
-  void clear(uint32_t v) { cnt_[v] = 0; }
+  void clear(uint32_t v) { slot_[v].cnt = 0; }
 
  private:
-  std::vector<uint32_t> pool_, off_, cnt_, cap_;
+  // Offset, count and capacity of a vertex's list side by side: one cache line per vertex lookup (three
+  // separate arrays were three misses on a random vertex).
+  struct Slot {
+    uint32_t off, cnt, cap, pad;
+  };
+  std::vector<Slot> slot_;
+  std::vector<uint32_t> pool_;
 };
 
 class Simplifier {
@@ -505,8 +518,8 @@ class Simplifier {
       if ((++iter & 4095) == 0) intr_.checkpoint(std::min(0.99f, float(st_.collapses) / float(initial)));
       ++st_.heapPops;
       const uint32_t e = heap_.top();
-      if (dirty_[e]) {  // placement may have changed since the key was computed: re-evaluate in place
-        dirty_[e] = 0;
+      if (ef_[e] & kDirty) {  // placement may have changed since the key was computed: re-evaluate in place
+        ef_[e] &= uint8_t(~kDirty);
         const double c = evalEdge(e);
         if (!std::isfinite(c)) {
           heap_.remove(e);
@@ -519,7 +532,7 @@ class Simplifier {
       }
       const double cost = heap_.key(e);
       heap_.remove(e);
-      if (!tryCollapse(e, cost, false)) rej_[e] = ownTooLong_ ? 2 : 1;
+      if (!tryCollapse(e, cost, false)) ef_[e] = uint8_t((ef_[e] & ~kRejMask) | (ownTooLong_ ? kRejOwn : kRej));
     }
     if (opt_.verifyTermination) {
       const Stats saved = st_;
@@ -539,7 +552,7 @@ class Simplifier {
   std::vector<int32_t> parent;
   std::vector<uint8_t> faceAlive_;
   std::vector<uint32_t> gfv_;  // input face corner 3F+k -> input vertex
-  Vec3 outPos(uint32_t v) const { return vLocal_[v] != kNone ? P_[vLocal_[v]] : Vec3(iom_.point(VH(int(v)))); }
+  Vec3 outPos(uint32_t v) const { return vLocal_[v] != kNone ? P_[vLocal_[v]] : Vec3(iom_.points()[v]); }
 
  private:
   const Vec3& P(uint32_t v) const { return P_[v]; }
@@ -597,11 +610,11 @@ class Simplifier {
       const uint32_t* c = &gfv_[3 * f];
       if (!(vs[c[0]] & vs[c[1]] & vs[c[2]] & kLocked)) vs[c[0]] |= kActive, vs[c[1]] |= kActive, vs[c[2]] |= kActive;
     }
-    std::vector<uint32_t> fLocal(nf, kNone);
+    gF_.reserve(nf), gV_.reserve(nv);  // untouched capacity costs no page faults
     for (size_t f = 0; f < nf; ++f) {
       const uint32_t* c = &gfv_[3 * f];
       if (!((vs[c[0]] | vs[c[1]] | vs[c[2]]) & kActive)) continue;
-      fLocal[f] = uint32_t(gF_.size()), gF_.push_back(uint32_t(f));
+      gF_.push_back(uint32_t(f));
       for (uint32_t k = 0; k < 3; ++k) vs[c[k]] |= kInF1;
     }
     vLocal_.assign(nv, kNone);
@@ -610,33 +623,28 @@ class Simplifier {
     const size_t nl = gV_.size(), nfl = gF_.size();
     // Local structure: corners, opposite halfedges (kNone: boundary, or outside F1, which only happens on an
     // edge with no V1 endpoint, never queried), edges numbered by their first corner in face order.
+    // One walk of the input halfedges: the second corner met on an edge is the opposite of the first (an
+    // OpenMesh edge has at most two faces); an edge met once is a boundary or has its other face outside F1.
     fv_.resize(3 * nfl), opp_.assign(3 * nfl, kNone), edgeOf_.resize(3 * nfl);
-    std::vector<uint32_t> eLocal(ne, kNone), omHe(3 * nfl), count(nl, 0);
-    uint32_t nel = 0;
+    std::vector<uint32_t> eLocal(ne, kNone), count(nl, 0);
+    heOf_.clear(), heOf_.reserve(3 * nfl / 2 + 16);
     for (size_t lf = 0; lf < nfl; ++lf) {
       HH h = iom_.halfedge_handle(FH(int(gF_[lf])));
       for (uint32_t k = 0; k < 3; ++k) {
         const uint32_t he = uint32_t(3 * lf + k), v = vLocal_[gfv_[3 * size_t(gF_[lf]) + k]];
         fv_[he] = v, ++count[v];
-        omHe[he] = uint32_t(h.idx());
         uint32_t& le = eLocal[uint32_t(h.idx()) >> 1];
-        if (le == kNone) le = nel++;  // edges ranked by their first corner in face order (see above)
+        if (le == kNone) {  // edges ranked by their first corner in face order (see above), which represents it
+          le = uint32_t(heOf_.size()), heOf_.push_back(he);
+        } else {
+          const uint32_t first = heOf_[le];
+          opp_[he] = first, opp_[first] = he;
+        }
+        edgeOf_[he] = le;
         h = iom_.next_halfedge_handle(h);
       }
     }
-    heOf_.assign(nel, kNone);
-    for (size_t he = 0; he < 3 * nfl; ++he) {
-      const uint32_t oh = omHe[he], le = eLocal[oh >> 1];
-      edgeOf_[he] = le;
-      if (heOf_[le] == kNone) heOf_[le] = uint32_t(he);  // the edge's first corner in face order
-      const HH ho{int(oh ^ 1u)};
-      const FH fo = iom_.face_handle(ho);
-      if (!fo.is_valid() || fLocal[fo.idx()] == kNone) continue;
-      HH x = iom_.halfedge_handle(fo);
-      uint32_t k = 0;
-      while (x != ho) x = iom_.next_halfedge_handle(x), ++k;
-      opp_[he] = 3 * fLocal[fo.idx()] + k;
-    }
+    const uint32_t nel = uint32_t(heOf_.size());
     vf_.init(count);
     for (uint32_t f = 0; f < nfl; ++f)
       for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], f);
@@ -662,7 +670,7 @@ class Simplifier {
       for (uint32_t v : {a, b, cc}) quad_[v].addPlane(n, d, w);
     }
     es_.assign(nel, EdgeState());
-    dir_.assign(nel, 0), rej_.assign(nel, 0), dirty_.assign(nel, 0);
+    ef_.assign(nel, 0);
     heap_.init(nel);
     if (opt_.placement == Placement::Volume) {
       auto [lo, hi] = in_.bounds();
@@ -761,11 +769,11 @@ class Simplifier {
     q += quad_[b];
     Vec3 p;
     if (la) {
-      dir_[e] = 1, p = P(a);  // collapse b into locked a
+      ef_[e] |= kDir, p = P(a);  // collapse b into locked a
     } else if (lb) {
-      dir_[e] = 0, p = P(b);
+      ef_[e] &= uint8_t(~kDir), p = P(b);
     } else {
-      dir_[e] = 0;
+      ef_[e] &= uint8_t(~kDir);
       p = place(q, a, b, h0);
     }
     es_[e].pos = p;
@@ -849,7 +857,7 @@ class Simplifier {
   }
 
   bool tryCollapse(uint32_t e, double cost, bool dryRun) {
-    const uint32_t h = dir_[e] ? opp_[heOf_[e]] : heOf_[e];
+    const uint32_t h = ef_[e] & kDir ? opp_[heOf_[e]] : heOf_[e];
     ownTooLong_ = false;
     if (h == kNone || opp_[h] == kNone) return ++st_.rejectedLink, false;  // boundary edge (never free)
     const uint32_t from = fv_[prv(h)], to = fv_[h];
@@ -948,11 +956,19 @@ class Simplifier {
       __builtin_prefetch(&quad_[n]), __builtin_prefetch(reinterpret_cast<const char*>(&quad_[n]) + 64);
       __builtin_prefetch(&P_[n]), vf_.prefetch(n);
     });
+    for (const auto& [k, n] : ring_) heap_.prefetchItem(k), vf_.prefetchList(n);  // second level
     for (const auto& [k, n] : ring_) {
-      rej_[k] = 0, dirty_[k] = 0;
+      ef_[k] &= uint8_t(~(kRejMask | kDirty));
       const double c = evalEdge(k);
       if (!std::isfinite(c)) heap_.remove(k);
       else heap_.set(k, c);
+    }
+    for (const auto& rn : ring_) {  // the 2-ring's halfedge data, all requested before the walk below
+      const uint32_t n = rn.second, cnt = vf_.size(n);
+      const uint32_t* fs = vf_.data(n);
+      for (uint32_t i = 0; i < cnt; ++i)
+        __builtin_prefetch(&fv_[3 * size_t(fs[i])]), __builtin_prefetch(&edgeOf_[3 * size_t(fs[i])]),
+            __builtin_prefetch(&opp_[3 * size_t(fs[i])]);
     }
     for (const auto& rn : ring_) {
       const uint32_t n = rn.second;
@@ -961,12 +977,12 @@ class Simplifier {
         // An edge with a locked end is placed at that end: its placement and cost do not depend on the
         // volume sums that just changed, so re-evaluating it would give the same key (not marked).
         const bool vol2 = vol && !locked_[n] && !locked_[other];
-        if (rej_[k] == 1) {  // 2 = the edge itself is too long: only moving an endpoint can change that
-          rej_[k] = 0;
-          dirty_[k] = vol2;
+        const uint8_t fk = ef_[k];
+        if ((fk & kRejMask) == kRej) {  // kRejOwn = the edge itself is too long: only moving an endpoint can change that
+          ef_[k] = uint8_t((fk & kDir) | (vol2 ? kDirty : 0));
           if (std::isfinite(es_[k].cost) && !heap_.contains(k)) heap_.set(k, es_[k].cost);
         } else if (vol2) {
-          dirty_[k] = 1;
+          ef_[k] = uint8_t(fk | kDirty);
         }
       });
     }
@@ -1037,10 +1053,12 @@ class Simplifier {
     double cost = 0;    // its QEM cost (+inf: not collapsible)
   };
   std::vector<EdgeState> es_;  // 32 bytes per edge
-  // Per-edge flags, kept apart from es_ so that the 2-ring scan after a collapse reads one byte per edge.
-  std::vector<uint8_t> dir_;    // 1: collapse along the opposite of heOf_
-  std::vector<uint8_t> rej_;    // 1: illegal at last try, 2: the edge itself too long
-  std::vector<uint8_t> dirty_;  // placement may be stale (volume): re-evaluate when popped
+  // Per-edge flags, kept apart from es_ so that the 2-ring scan after a collapse reads one byte per edge, and
+  // in one byte (one cache line for the flags of 64 neighbouring edges, where three arrays were three):
+  // kDir: collapse along the opposite of heOf_; rejection (kRejMask): kRej illegal at last try, kRejOwn the
+  // edge itself too long; kDirty: placement may be stale (volume), re-evaluate when popped.
+  enum : uint8_t { kRej = 1, kRejOwn = 2, kRejMask = 3, kDirty = 4, kDir = 8 };
+  std::vector<uint8_t> ef_;
   std::vector<uint8_t> locked_;
   std::vector<Quadric> quad_;
   EdgeHeap heap_;
@@ -1178,16 +1196,23 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   const TriMesh& iom = in.om;
   if (iom.n_vertices() > uint64_t(INT32_MAX) || iom.n_faces() > uint64_t(INT32_MAX) / 3)
     throw InputError("Simplify: mesh too large (" + std::to_string(iom.n_faces()) + " faces)", in.sourceName);
-  for (auto v : iom.vertices())
-    if (iom.status(v).deleted()) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
-  for (auto f : iom.faces())
-    if (iom.status(f).deleted()) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
+  {  // through the property arrays (the skipping iterators and per-element accessors cost ~20 ns per element)
+    const auto* vst = iom.property(iom.vertex_status_pph()).data_vector().data();
+    const auto* fst = iom.property(iom.face_status_pph()).data_vector().data();
+    bool deleted = false;
+    for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) deleted |= vst[v].deleted();
+    for (size_t f = 0, n = iom.n_faces(); f < n; ++f) deleted |= fst[f].deleted();
+    if (deleted) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
+  }
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
-  for (auto v : iom.vertices()) {
-    const auto& p = iom.point(v);
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      throw InputError("Simplify: vertex " + std::to_string(v.idx()) + " has a non-finite position", in.sourceName);
+  {
+    const OpenMesh::Vec3d* pts = iom.points();
+    for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) {
+      const double* p = pts[v].data();
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+        throw InputError("Simplify: vertex " + std::to_string(v) + " has a non-finite position", in.sourceName);
+    }
   }
 
   Stats localStats;
@@ -1249,8 +1274,9 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       rec->outFaceSource[f++] = uint32_t(F);
     }
     b.writeTo(om);
+    OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
     for (size_t v = 0; v < nv; ++v)
-      if (newV[v] >= 0) om.set_point(VH(newV[v]), s.outPos(uint32_t(v)));
+      if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
   }
   {
     Rgb* al = om.property(geo->albedo).data_vector().data();
@@ -1263,6 +1289,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     const uint8_t* imac = iom.property(in.macro).data_vector().data();
     const int32_t* isrc = iom.property(in.source).data_vector().data();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+    OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
     for (size_t f = 0; f < nfo; ++f) {
       const uint32_t F = rec->outFaceSource[f];
       // Mesh::setDefaultAttributes, then macro and source from the input face.
@@ -1276,7 +1303,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       HH h = om.halfedge_handle(FH(int(f)));
       HH ih = iom.halfedge_handle(FH(int(F)));
       for (int k = 0; k < 3; ++k) {
-        om.set_texcoord2D(h, itc[ih.idx()]);
+        otc[h.idx()] = itc[ih.idx()];
         h = om.next_halfedge_handle(h), ih = iom.next_halfedge_handle(ih);
         rec->outCornerSource[3 * f + k] = uint32_t(3 * F + k);
       }
@@ -1299,16 +1326,18 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
 }
 
-// `cornerUV`: cornerUVs(attributed).
+// `cornerUV`: cornerUVs(attributed), or null when `attributed` is the very mesh `rec` was computed from: the
+// output corners then already hold these UVs (simplifyMacroSurfaces copies them from the same input corners,
+// outCornerSource), and writing them again would store the same values.
 std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed,
-                                      const std::vector<OpenMesh::Vec2f>& cornerUV, Interrupter& intr) {
+                                      const std::vector<OpenMesh::Vec2f>* cornerUV, Interrupter& intr) {
   const TriMesh& iom = attributed.om;
   const Rgb* ial = iom.property(attributed.albedo).data_vector().data();
   const Rgb* isp = iom.property(attributed.specular).data_vector().data();
   const Sggx* isg = iom.property(attributed.sggx).data_vector().data();
   const float* icov = iom.property(attributed.coverage).data_vector().data();
   const int32_t* imat = iom.property(attributed.material).data_vector().data();
-  const OpenMesh::Vec2f* cuv = cornerUV.data();
+  const OpenMesh::Vec2f* cuv = cornerUV ? cornerUV->data() : nullptr;
   // Only the faces named by the log are filtered: they get a dense slot (in order of first use) and
   // the same arithmetic as applyOp; every other face keeps its input attributes (a float -> double ->
   // float round trip is exact, so this equals filtering all faces). Cost O(entries) + O(output faces).
@@ -1342,6 +1371,7 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   Sggx* osg = om.property(out->sggx).data_vector().data();
   float* ocov = om.property(out->coverage).data_vector().data();
   int32_t* omat = om.property(out->material).data_vector().data();
+  OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
   const size_t nfo = om.n_faces();
   for (size_t f = 0; f < nfo; ++f) {
     const uint32_t F = rec.outFaceSource[f];
@@ -1354,10 +1384,11 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
       for (int c = 0; c < 6; ++c) osg[f][c] = float(d[7 + c]);
     }
     omat[f] = imat[F];
+    if (!cuv) continue;
     HH oh = om.halfedge_handle(FH(int(f)));
     const uint32_t* cs = &rec.outCornerSource[3 * f];
     for (int k = 0; k < 3; ++k) {
-      om.set_texcoord2D(oh, cuv[cs[k]]);
+      otc[oh.idx()] = cuv[cs[k]];
       oh = om.next_halfedge_handle(oh);
     }
   }
@@ -1372,12 +1403,12 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
   if (!(h.digest() == rec.inGeometry))
     throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
                      attributed.sourceName);
-  return replayUnchecked(rec, attributed, uv, intr);
+  return replayUnchecked(rec, attributed, &uv, intr);
 }
 
 std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr) {
   checkReplayInput(rec, simplifiedInput);
-  return replayUnchecked(rec, simplifiedInput, cornerUVs(simplifiedInput, nullptr), intr);
+  return replayUnchecked(rec, simplifiedInput, nullptr, intr);  // rec.geometry already has its corner UVs
 }
 
 }  // namespace simplify

@@ -643,6 +643,11 @@ TEST(Simplify, OutputConnectivityEqualsAddFace) {
 TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   Mesh m = makeSphere(4, 0.01, 20);
   randomAttributes(m, 7);
+  {  // distinct per-corner UVs (the on-input replay keeps the record's own corner UVs instead of re-reading them)
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (auto h : m.om.halfedges()) m.om.set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+  }
   Interrupter intr;
   for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
     S::Options o;
@@ -650,7 +655,18 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
     o.placement = pl;
     auto rec = S::simplifyMacroSurfaces(m, o, intr);
     ASSERT_GT(rec->ops.size(), 1000u);
-    EXPECT_EQ(meshBytes(*S::replayPrefilterOnInput(*rec, m, intr)), meshBytes(*S::replayPrefilter(*rec, m, intr)));
+    const auto onInput = S::replayPrefilterOnInput(*rec, m, intr);
+    EXPECT_EQ(meshBytes(*onInput), meshBytes(*S::replayPrefilter(*rec, m, intr)));
+    // Every output corner has the UV of the input corner it comes from.
+    for (auto f : onInput->om.faces()) {
+      auto h = onInput->om.halfedge_handle(f);
+      for (int k = 0; k < 3; ++k, h = onInput->om.next_halfedge_handle(h)) {
+        const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+        auto ih = m.om.halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
+        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om.next_halfedge_handle(ih);
+        ASSERT_EQ(onInput->om.texcoord2D(h), m.om.texcoord2D(ih));
+      }
+    }
     Mesh other = makeSphere(3);
     EXPECT_THROW(S::replayPrefilterOnInput(*rec, other, intr), InputError);
   }
@@ -681,6 +697,15 @@ TEST(Simplify, BadParams) {
   bad.om.set_point(TriMesh::VertexHandle(0), Vec3(std::nan(""), 0, 0));
   o.resolution = 1;
   EXPECT_THROW(S::simplifyMacroSurfaces(bad, o, intr), InputError);
+  // A deleted (not garbage-collected) face is refused with a located error (OpenMesh's face iterators skip it).
+  Mesh holed = m;
+  holed.om.delete_face(TriMesh::FaceHandle(3), false);
+  try {
+    S::simplifyMacroSurfaces(holed, o, intr);
+    ADD_FAILURE() << "deleted face accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("deleted"), std::string::npos) << e.what();
+  }
 }
 
 // Volume change of a closed sphere over 4 levels (r doubling) for both placements (issue 5: the
