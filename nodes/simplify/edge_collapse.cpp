@@ -5,6 +5,7 @@
 #include "edge_collapse.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -511,7 +512,10 @@ class Simplifier {
 
   // flatten: inline OpenMesh's small vector operators (not inlined at -O2; ~15% of the loop otherwise).
   [[gnu::flatten]] void run() {
+    const auto t0 = std::chrono::steady_clock::now();
     init();
+    const auto t1 = std::chrono::steady_clock::now();
+    st_.setupSeconds = std::chrono::duration<double>(t1 - t0).count();
     size_t iter = 0;
     const size_t initial = heap_.size() + 1;
     while (!heap_.empty()) {
@@ -534,6 +538,7 @@ class Simplifier {
       heap_.remove(e);
       if (!tryCollapse(e, cost, false)) ef_[e] = uint8_t((ef_[e] & ~kRejMask) | (ownTooLong_ ? kRejOwn : kRej));
     }
+    st_.loopSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     if (opt_.verifyTermination) {
       const Stats saved = st_;
       size_t left = 0;

@@ -113,6 +113,9 @@ struct Stats {
   size_t rejectedLength = 0, rejectedLink = 0, rejectedFlip = 0, rejectedError = 0;
   size_t heapPops = 0;
   size_t evaluations = 0;  // placement + cost evaluations (diagnostic; not in toJson)
+  // Wall-clock seconds of the loop's set-up (active region, quadrics, first evaluation of every edge, heapify)
+  // and of the collapse loop itself (diagnostic for benchmarks; not deterministic, not in toJson).
+  double setupSeconds = 0, loopSeconds = 0;
   size_t legalLeft = 0;  // only with Options::verifyTermination
   nlohmann::json toJson() const;
 };

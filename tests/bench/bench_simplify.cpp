@@ -115,11 +115,18 @@ void BM_Simplify(benchmark::State& state) {
   o.resolution = c->r;
   o.placement = qem ? S::Placement::Qem : S::Placement::Volume;
   S::Stats st;
+  double loop = 1e30, setup = 1e30;
   for (auto _ : state) {  // what the Simplify node does: simplify, then replay over its own input (no re-hash)
     auto rec = S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
     auto out = S::replayPrefilterOnInput(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
+    loop = std::min(loop, st.loopSeconds), setup = std::min(setup, st.setupSeconds);
   }
+  // The node's time split (best iteration, wall clock): the collapse loop alone per collapse, and its set-up
+  // (active region, quadrics, first evaluation of every edge, heapify); the rest of the node's time is the
+  // input checks, the output mesh and the replay.
+  state.counters["loop_s_per_collapse"] = st.collapses ? loop / double(st.collapses) : 0.0;
+  state.counters["setup_ms"] = setup * 1e3;
   state.counters["faces_in"] = double(st.inputFaces);
   state.counters["macro_faces"] = double(c->macroFaces);
   state.counters["faces_out"] = double(st.outputFaces);
