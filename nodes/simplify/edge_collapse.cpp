@@ -134,7 +134,10 @@ nlohmann::json Stats::toJson() const {
           {"rejected_error", rejectedError},   {"heap_pops", heapPops}};
 }
 
-Hash128 geometryHash(const Mesh& m) {
+namespace {
+// geometryHash(m) and, if `cornerUV` is given, the per-corner UVs of every face in corner order (3F + k, k
+// counted from halfedge_handle(F)) from the same walk over the faces (the checked replay needs both).
+Hash128 hashGeometry(const Mesh& m, std::vector<OpenMesh::Vec2f>* cornerUV) {
   const TriMesh& om = m.om;
   Hasher h;
   h.add(uint64_t(om.n_vertices()));
@@ -143,14 +146,18 @@ Hash128 geometryHash(const Mesh& m) {
   // streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
   const size_t nf = om.n_faces();
   h.add(uint64_t(nf));
+  const OpenMesh::Vec2f* tc = om.htexcoords2D();
+  OpenMesh::Vec2f* uv = nullptr;
+  if (cornerUV) cornerUV->resize(3 * nf), uv = cornerUV->data();
   constexpr size_t kChunk = 3 * 1024;
   uint32_t idx[kChunk];
   size_t n = 0;
   for (size_t f = 0; f < nf; ++f) {
     const FH fh{int(f)};
-    if (om.status(fh).deleted()) continue;
+    if (om.status(fh).deleted()) continue;  // its UVs are never read: the hash then differs from any record's
     HH he = om.halfedge_handle(fh);
     for (int k = 0; k < 3; ++k) {
+      if (uv) uv[3 * f + k] = tc[he.idx()];
       idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
       he = om.next_halfedge_handle(he);
     }
@@ -159,41 +166,9 @@ Hash128 geometryHash(const Mesh& m) {
   if (n) h.addRaw(idx, n * 4);
   return h.digest();
 }
-
-namespace {
-// The per-corner UVs of every face in corner order (3F + k, k counted from halfedge_handle(F)), and, if `h` is
-// given, geometryHash(m) from the same walk over the faces (one pass instead of two for a checked replay).
-std::vector<OpenMesh::Vec2f> cornerUVs(const Mesh& m, Hasher* h) {
-  const TriMesh& om = m.om;
-  const size_t nf = om.n_faces();
-  std::vector<OpenMesh::Vec2f> uv(3 * nf);
-  const OpenMesh::Vec2f* tc = om.htexcoords2D();
-  if (h) {
-    h->add(uint64_t(om.n_vertices()));
-    if (om.n_vertices()) h->addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
-    h->add(uint64_t(nf));
-  }
-  constexpr size_t kChunk = 3 * 1024;
-  uint32_t idx[kChunk];
-  size_t n = 0;
-  for (size_t f = 0; f < nf; ++f) {
-    const FH fh{int(f)};
-    const bool deleted = om.status(fh).deleted();  // not hashed (as geometryHash); its UVs are never read
-    HH he = om.halfedge_handle(fh);
-    for (int k = 0; k < 3; ++k) {
-      uv[3 * f + k] = tc[he.idx()];
-      if (!deleted) idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
-      he = om.next_halfedge_handle(he);
-    }
-    if (n == kChunk) {
-      if (h) h->addRaw(idx, n * 4);
-      n = 0;
-    }
-  }
-  if (n && h) h->addRaw(idx, n * 4);
-  return uv;
-}
 }  // namespace
+
+Hash128 geometryHash(const Mesh& m) { return hashGeometry(m, nullptr); }
 
 std::vector<double> gatherAttributes(const Mesh& m) {
   const TriMesh& om = m.om;
@@ -1331,9 +1306,9 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
 }
 
-// `cornerUV`: cornerUVs(attributed), or null when `attributed` is the very mesh `rec` was computed from: the
-// output corners then already hold these UVs (simplifyMacroSurfaces copies them from the same input corners,
-// outCornerSource), and writing them again would store the same values.
+// `cornerUV`: the corner UVs of `attributed` (hashGeometry), or null when `attributed` is the very mesh `rec`
+// was computed from: the output corners then already hold these UVs (simplifyMacroSurfaces copies them from the
+// same input corners, outCornerSource), and writing them again would store the same values.
 std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed,
                                       const std::vector<OpenMesh::Vec2f>* cornerUV, Interrupter& intr) {
   const TriMesh& iom = attributed.om;
@@ -1403,9 +1378,8 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
 
 std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
   checkReplayInput(rec, attributed);
-  Hasher h;
-  const auto uv = cornerUVs(attributed, &h);  // the input check and the UVs in one walk
-  if (!(h.digest() == rec.inGeometry))
+  std::vector<OpenMesh::Vec2f> uv;
+  if (!(hashGeometry(attributed, &uv) == rec.inGeometry))  // the input check and the corner UVs in one walk
     throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
                      attributed.sourceName);
   return replayUnchecked(rec, attributed, &uv, intr);
