@@ -8,7 +8,6 @@
 #include <filesystem>
 #include <map>
 
-#include "common/alpha_maps.hpp"
 #include "lodgraph/error.hpp"
 
 namespace lodgraph::lodexport {
@@ -147,7 +146,6 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
       mtl += "map_d " + mapPath(mat.alphaMap.path) + "\n";
     }
   }
-  if (out.cutoutFaces) out.alphaMaps = alpha::alphaTextureFiles(m);
   std::string& obj = out.obj;
   obj.reserve(m.vertexCount() * 40 + m.faceCount() * 30);
   obj = "# lodgraph ExportObj: " + std::to_string(m.vertexCount()) + " vertices, " + std::to_string(m.faceCount()) +

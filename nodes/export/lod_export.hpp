@@ -40,6 +40,11 @@ inline size_t compactMeshBytes(size_t vertices, size_t triangles) {
 // face (-1 if the vertex is used by no kept face). Throws ComputeError if `sub` is not such a subset.
 std::vector<int32_t> subsetVertexMap(const Mesh& full, const std::vector<uint8_t>& keep, const Mesh& sub);
 
+// The face's material index if that material has an alpha map (the face keeps its cut-out), else -1.
+int cutoutMaterial(const Mesh& m, TriMesh::FaceHandle f);
+// Faces of m with a cut-out (cutoutMaterial >= 0).
+size_t cutoutFaceCount(const Mesh& m);
+
 // Quick-view OBJ + MTL of a mesh with per-face reflectance. OBJ has no per-face colours, so faces are grouped
 // into one material per distinct quantized albedo: the albedo (linear, working colour space) is sRGB-encoded
 // and quantized to `levels` steps per channel; the material "a_RRGGBB" (8-bit sRGB code of the step) has Kd =
@@ -53,11 +58,6 @@ std::vector<int32_t> subsetVertexMap(const Mesh& full, const std::vector<uint8_t
 // relative to cutouts->relativeTo when that gives a path without a root (else as stored), and d = the
 // material's opacity. The alpha map is read the same way as by BakeAttributes and the renderer (alpha
 // channel of an RGBA / grey-alpha map); a MASK cutoff is noted in a comment (MTL has no keyword for it).
-// The face's material index if that material has an alpha map (the face keeps its cut-out), else -1.
-int cutoutMaterial(const Mesh& m, TriMesh::FaceHandle f);
-// Faces of m with a cut-out (cutoutMaterial >= 0).
-size_t cutoutFaceCount(const Mesh& m);
-
 struct ObjCutouts {
   std::string relativeTo;  // directory of the OBJ (absolute); empty: texture paths as stored
 };
@@ -65,7 +65,6 @@ struct ObjFiles {
   std::string obj, mtl;
   size_t materials = 0;
   size_t cutoutFaces = 0;  // faces written with UVs and an alpha map
-  std::vector<std::string> alphaMaps;  // the alpha maps referenced (alpha::alphaTextureFiles of the mesh)
 };
 ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, const ObjCutouts* cutouts = nullptr);
 

@@ -135,17 +135,23 @@ nlohmann::json Stats::toJson() const {
 }
 
 namespace {
+// The geometry hash is XXH3 over: the vertex count, the positions, the face count, then the corners (uint32
+// to-vertex of each face's halfedge and of its two successors) of the non-deleted faces. geometryHashHead adds
+// the part before the corners (hashGeometry and the Simplifier's own corner pass both use it).
+void geometryHashHead(Hasher& h, const TriMesh& om) {
+  h.add(uint64_t(om.n_vertices()));
+  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
+  h.add(uint64_t(om.n_faces()));
+}
+
 // geometryHash(m) and, if `cornerUV` is given, the per-corner UVs of every face in corner order (3F + k, k
 // counted from halfedge_handle(F)) from the same walk over the faces (the checked replay needs both).
 Hash128 hashGeometry(const Mesh& m, std::vector<OpenMesh::Vec2f>* cornerUV) {
   const TriMesh& om = m.om;
   Hasher h;
-  h.add(uint64_t(om.n_vertices()));
-  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
-  // Face corners (to-vertex of the face's halfedge and of its two successors) of the non-deleted faces,
-  // streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
+  geometryHashHead(h, om);
+  // The corners, streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
   const size_t nf = om.n_faces();
-  h.add(uint64_t(nf));
   const OpenMesh::Vec2f* tc = om.htexcoords2D();
   OpenMesh::Vec2f* uv = nullptr;
   if (cornerUV) cornerUV->resize(3 * nf), uv = cornerUV->data();
@@ -485,7 +491,7 @@ class Simplifier {
     maxErr2_ = opt.maxError > 0 ? opt.maxError * opt.maxError : std::numeric_limits<double>::infinity();
   }
 
-  // flatten: inline OpenMesh's small vector operators (not inlined at -O2; ~15% of the loop otherwise).
+  // flatten: inline every helper of the loop (evaluation, heap, one-ring walks) into it.
   [[gnu::flatten]] void run() {
     const auto t0 = std::chrono::steady_clock::now();
     init();
@@ -576,9 +582,7 @@ class Simplifier {
     }
     {  // geometryHash(in) from these corners (no deleted faces: checked), without a second OpenMesh walk
       Hasher h;
-      h.add(uint64_t(nv));
-      if (nv) h.addRaw(iom_.points(), nv * sizeof(OpenMesh::Vec3d));
-      h.add(uint64_t(nf));
+      geometryHashHead(h, iom_);
       if (nf) h.addRaw(gfv_.data(), gfv_.size() * sizeof(uint32_t));  // XXH3 streaming: same digest as the chunks
       rec_.inGeometry = h.digest();
     }

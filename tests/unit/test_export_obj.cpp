@@ -73,7 +73,6 @@ TEST(ExportObj, CutoutFacesKeepUvsAndAlphaMapThroughAReRead) {
   lodexport::ObjCutouts cut{outDir.string()};
   auto files = lodexport::writeObj(m, "lod0.mtl", 32, &cut);
   EXPECT_EQ(files.cutoutFaces, 2u);
-  ASSERT_EQ(files.alphaMaps, std::vector<std::string>{tex.string()});
   // Relative to the OBJ's folder, so the folder tree can be moved with its textures.
   EXPECT_NE(files.mtl.find("map_d ../../textures/leaf.png\n"), std::string::npos) << files.mtl;
   writeFile(outDir / "lod0.obj", files.obj);
