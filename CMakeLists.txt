@@ -68,7 +68,7 @@ foreach(_t OpenImageIO::OpenImageIO OpenImageIO::OpenImageIO_Util)
   endif()
 endforeach()
 
-set(LODGRAPH_PLUGIN_ABI 2)  # 2: ComputeContext::cachedItem
+set(LODGRAPH_PLUGIN_ABI 3)  # 3: Mesh copy-on-write topology (om() / editOm()) and attribute columns; 2: ComputeContext::cachedItem
 
 # --- graph/: the engine and the shared data types (never depends on nodes/) ---------------------
 file(GLOB LODGRAPH_GRAPH_SOURCES CONFIGURE_DEPENDS graph/src/*.cpp)

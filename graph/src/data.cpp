@@ -26,56 +26,95 @@ namespace lodgraph {
 
 // ---------------------------------------------------------------------------------------------
 // Mesh
-Mesh::Mesh() { addProperties(); }
-Mesh::Mesh(const Mesh& o) : om(o.om), materials(o.materials), colorSpace(o.colorSpace), sourceName(o.sourceName) {
-  bindProperties();
+Mesh::Mesh() : topo_(std::make_shared<detail::MeshTopology>()) {}
+Mesh::Mesh(Mesh&& o) : Mesh(static_cast<const Mesh&>(o)) {}  // a moved-from Mesh stays a valid mesh
+Mesh& Mesh::operator=(Mesh&& o) { return *this = static_cast<const Mesh&>(o); }
+
+TriMesh& Mesh::editOm() {
+  if (topo_.use_count() > 1) topo_ = std::make_shared<detail::MeshTopology>(*topo_);  // copy on write
+  // Unique now: no other Mesh reads this topology (or its memo), so no lock (editing a Mesh while another
+  // thread reads that same Mesh is a data race anyway).
+  topo_->hashed = false;
+  return topo_->om;
 }
-Mesh& Mesh::operator=(const Mesh& o) {
-  if (this != &o) {
-    om = o.om;
-    materials = o.materials;
-    colorSpace = o.colorSpace;
-    sourceName = o.sourceName;
-    bindProperties();
+
+void geometryHashHead(Hasher& h, const TriMesh& om) {
+  h.add(uint64_t(om.n_vertices()));
+  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
+  h.add(uint64_t(om.n_faces()));
+}
+
+namespace {
+// Both hashes from one walk over the faces; corners and UVs streamed in chunks (XXH3 streaming gives the
+// same digest as one addRaw of the whole array).
+TopologyHashes computeTopologyHashes(const TriMesh& om) {
+  Hasher g, u;
+  geometryHashHead(g, om);
+  u.add(uint64_t(om.n_faces()));
+  const OpenMesh::Vec2f* tc = om.htexcoords2D();
+  const auto* fst = om.property(om.face_status_pph()).data_vector().data();
+  constexpr size_t kChunk = 3 * 1024;
+  uint32_t idx[kChunk];
+  OpenMesh::Vec2f uv[kChunk];
+  size_t n = 0;
+  for (size_t f = 0, nf = om.n_faces(); f < nf; ++f) {
+    if (fst[f].deleted()) continue;
+    TriMesh::HalfedgeHandle he = om.halfedge_handle(TriMesh::FaceHandle(int(f)));
+    for (int k = 0; k < 3; ++k) {
+      uv[n] = tc[he.idx()];
+      idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
+      he = om.next_halfedge_handle(he);
+    }
+    if (n == kChunk) g.addRaw(idx, n * 4), u.addRaw(uv, n * sizeof(OpenMesh::Vec2f)), n = 0;
   }
-  return *this;
+  if (n) g.addRaw(idx, n * 4), u.addRaw(uv, n * sizeof(OpenMesh::Vec2f));
+  return {g.digest(), u.digest()};
 }
+}  // namespace
 
-void Mesh::addProperties() {
-  om.add_property(albedo, "lodgraph:albedo");
-  om.add_property(specular, "lodgraph:specular");
-  om.add_property(sggx, "lodgraph:sggx");
-  om.add_property(coverage, "lodgraph:coverage");
-  om.add_property(material, "lodgraph:material");
-  om.add_property(macro, "lodgraph:macro");
-  om.add_property(source, "lodgraph:source");
-}
-
-void Mesh::bindProperties() {
-  bool ok = om.get_property_handle(albedo, "lodgraph:albedo") && om.get_property_handle(specular, "lodgraph:specular") &&
-            om.get_property_handle(sggx, "lodgraph:sggx") && om.get_property_handle(coverage, "lodgraph:coverage") &&
-            om.get_property_handle(material, "lodgraph:material") && om.get_property_handle(macro, "lodgraph:macro") &&
-            om.get_property_handle(source, "lodgraph:source");
-  if (!ok) addProperties();
+TopologyHashes Mesh::topologyHashes() const {
+  std::lock_guard<std::mutex> lock(topo_->mutex);
+  if (!topo_->hashed) topo_->hashes = computeTopologyHashes(topo_->om), topo_->hashed = true;
+  return topo_->hashes;
 }
 
 TriMesh::FaceHandle Mesh::addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHandle b, TriMesh::VertexHandle c) {
-  auto f = om.add_face(a, b, c);
-  if (f.is_valid()) setDefaultAttributes(f);
+  auto f = editOm().add_face(a, b, c);
+  if (f.is_valid()) resizeAttributes();
   return f;
 }
 
 void Mesh::setDefaultAttributes(TriMesh::FaceHandle f) {
-  om.property(albedo, f) = {0.8f, 0.8f, 0.8f};
-  om.property(specular, f) = {0.f, 0.f, 0.f};
-  om.property(sggx, f) = {0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
-  om.property(coverage, f) = 1.f;
-  om.property(material, f) = -1;
-  om.property(macro, f) = 0;
-  om.property(source, f) = f.idx();
+  albedo[f] = {0.8f, 0.8f, 0.8f};
+  specular[f] = {0.f, 0.f, 0.f};
+  sggx[f] = {0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
+  coverage[f] = 1.f;
+  material[f] = -1;
+  macro[f] = 0;
+  source[f] = f.idx();
+}
+
+void Mesh::resizeAttributes() {
+  const size_t nf = om().n_faces();
+  const size_t old = source.size();
+  albedo.values().resize(nf, Rgb{0.8f, 0.8f, 0.8f});
+  specular.values().resize(nf, Rgb{0.f, 0.f, 0.f});
+  sggx.values().resize(nf, Sggx{0.f, 0.f, 1.f, 0.f, 0.f, 0.f});
+  coverage.values().resize(nf, 1.f);
+  material.values().resize(nf, -1);
+  macro.values().resize(nf, 0);
+  source.values().resize(nf);
+  for (size_t f = old; f < nf; ++f) source[f] = int32_t(f);
+}
+
+bool Mesh::attributesConsistent() const {
+  const size_t nf = om().n_faces();
+  return albedo.size() == nf && specular.size() == nf && sggx.size() == nf && coverage.size() == nf &&
+         material.size() == nf && macro.size() == nf && source.size() == nf;
 }
 
 double Mesh::faceArea(TriMesh::FaceHandle f) const {
+  const TriMesh& om = this->om();
   auto h = om.halfedge_handle(f);
   auto p0 = om.point(om.from_vertex_handle(h));
   auto p1 = om.point(om.to_vertex_handle(h));
@@ -86,6 +125,7 @@ double Mesh::faceArea(TriMesh::FaceHandle f) const {
 std::pair<OpenMesh::Vec3d, OpenMesh::Vec3d> Mesh::bounds() const {
   OpenMesh::Vec3d lo(0, 0, 0), hi(0, 0, 0);
   bool first = true;
+  const TriMesh& om = this->om();
   for (auto v : om.vertices()) {
     auto p = om.point(v);
     if (first) {
@@ -100,7 +140,9 @@ std::pair<OpenMesh::Vec3d, OpenMesh::Vec3d> Mesh::bounds() const {
 }
 
 size_t Mesh::memoryBytes() const {
-  return om.n_vertices() * 64 + om.n_halfedges() * 40 + om.n_faces() * 80 + materials.size() * 256;
+  // The topology is counted in full even when shared with other meshes (an upper bound for the cache's budget).
+  const TriMesh& om = this->om();
+  return om.n_vertices() * 40 + om.n_halfedges() * 28 + om.n_edges() * 1 + om.n_faces() * 66 + materials.size() * 256;
 }
 
 Sggx surfaceSggx(const OpenMesh::Vec3d& n0, double alpha, double eps) {
@@ -144,7 +186,9 @@ void serializeMesh(const Mesh& m, ByteWriter& w) {
     w.str(mt.location);
   }
   // Vertices are written in index order; deleted elements must have been garbage collected.
-  const TriMesh& om = m.om;
+  if (!m.attributesConsistent())
+    throw std::logic_error("serializeMesh: attribute columns do not match the face count (" + m.sourceName + ")");
+  const TriMesh& om = m.om();
   w.u64(om.n_vertices());
   static_assert(sizeof(OpenMesh::Vec3d) == 3 * sizeof(double), "points are written as packed doubles");
   if (om.n_vertices()) w.raw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));  // contiguous, index order
@@ -164,13 +208,13 @@ void serializeMesh(const Mesh& m, ByteWriter& w) {
       put(p, om.texcoord2D(h));
       h = om.next_halfedge_handle(h);
     }
-    put(p, om.property(m.albedo, f));
-    put(p, om.property(m.specular, f));
-    put(p, om.property(m.sggx, f));
-    put(p, float(om.property(m.coverage, f)));
-    put(p, int32_t(om.property(m.material, f)));
-    put(p, uint8_t(om.property(m.macro, f)));
-    put(p, int32_t(om.property(m.source, f)));
+    put(p, m.albedo[f]);
+    put(p, m.specular[f]);
+    put(p, m.sggx[f]);
+    put(p, float(m.coverage[f]));
+    put(p, int32_t(m.material[f]));
+    put(p, uint8_t(m.macro[f]));
+    put(p, int32_t(m.source[f]));
     w.raw(rec, size_t(p - rec));
   }
 }
@@ -195,7 +239,7 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
     mt.location = r.str();
     m->materials.push_back(std::move(mt));
   }
-  TriMesh& om = m->om;
+  TriMesh& om = m->editOm();
   uint64_t nv = r.u64();
   if (nv > r.remaining() / sizeof(OpenMesh::Vec3d)) throw std::runtime_error("corrupt mesh: vertex count");
   om.reserve(nv, nv * 3, nv * 2);
@@ -204,6 +248,20 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   if (nf > r.remaining() / 40) throw std::runtime_error("corrupt mesh: face count");
   // Edges: 3 per face at most, and V + F − χ ≈ V + F for the usual (genus-small) meshes; a hint only.
   om.reserve(nv, std::min<uint64_t>(3 * nf, nv + nf), nf);
+  m->albedo.values().resize(nf), m->specular.values().resize(nf), m->sggx.values().resize(nf);
+  m->coverage.values().resize(nf), m->material.values().resize(nf), m->macro.values().resize(nf);
+  m->source.values().resize(nf);
+  // The topology hashes from the stream (the faces are re-added with the same corner order and UVs).
+  // Same bytes as computeTopologyHashes over the finished mesh (geometryHashHead: the face count is nf then).
+  Hasher gh, uh;
+  gh.add(uint64_t(nv));
+  if (nv) gh.addRaw(om.points(), nv * sizeof(OpenMesh::Vec3d));
+  gh.add(uint64_t(nf));
+  uh.add(uint64_t(nf));
+  constexpr size_t kChunk = 3 * 1024;
+  std::vector<uint32_t> cIdx(kChunk);
+  std::vector<OpenMesh::Vec2f> cUv(kChunk);
+  size_t nc = 0;
   for (uint64_t i = 0; i < nf; ++i) {
     uint32_t idx[3];
     OpenMesh::Vec2f uv[3];
@@ -235,14 +293,19 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
       om.set_texcoord2D(h, uv[k]);
       h = om.next_halfedge_handle(h);
     }
-    om.property(m->albedo, f) = r.pod<Rgb>();
-    om.property(m->specular, f) = r.pod<Rgb>();
-    om.property(m->sggx, f) = r.pod<Sggx>();
-    om.property(m->coverage, f) = r.f32();
-    om.property(m->material, f) = r.pod<int32_t>();
-    om.property(m->macro, f) = r.u8();
-    om.property(m->source, f) = r.pod<int32_t>();
+    m->albedo[f] = r.pod<Rgb>();
+    m->specular[f] = r.pod<Rgb>();
+    m->sggx[f] = r.pod<Sggx>();
+    m->coverage[f] = r.f32();
+    m->material[f] = r.pod<int32_t>();
+    m->macro[f] = r.u8();
+    m->source[f] = r.pod<int32_t>();
+    for (int k = 0; k < 3; ++k) cIdx[nc] = idx[k], cUv[nc++] = uv[k];
+    if (nc == kChunk) gh.addRaw(cIdx.data(), nc * 4), uh.addRaw(cUv.data(), nc * sizeof(OpenMesh::Vec2f)), nc = 0;
   }
+  if (nc) gh.addRaw(cIdx.data(), nc * 4), uh.addRaw(cUv.data(), nc * sizeof(OpenMesh::Vec2f));
+  m->topo_->hashes = {gh.digest(), uh.digest()};
+  m->topo_->hashed = true;
   return m;
 }
 

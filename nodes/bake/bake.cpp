@@ -393,8 +393,8 @@ int samplesForFootprint(double texels, const BakeOptions& opt) {
 
 std::vector<std::string> usedTextureFiles(const Mesh& m) {
   std::vector<bool> used(m.materials.size(), false);
-  for (auto f : m.om.faces()) {
-    int mi = m.om.property(m.material, f);
+  for (auto f : m.om().faces()) {
+    int mi = m.material[f];
     if (mi >= 0 && size_t(mi) < used.size()) used[mi] = true;
   }
   std::set<std::string> files;
@@ -415,13 +415,13 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   R.mesh = in;
   Mesh& m = R.mesh;
   m.colorSpace = cfg.sceneLinear;
-  const size_t nf = m.om.n_faces();
+  const size_t nf = m.om().n_faces();
   R.coverage.assign(nf, 1.f);
 
   // Which materials are used.
   std::vector<bool> used(m.materials.size(), false);
-  for (auto f : m.om.faces()) {
-    int mi = m.om.property(m.material, f);
+  for (auto f : m.om().faces()) {
+    int mi = m.material[f];
     if (mi >= 0 && size_t(mi) < used.size()) used[mi] = true;
   }
   // Prepare every texture once per (path, kind, explicit space).
@@ -493,7 +493,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
 
   auto bakeSampled = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
     const auto fh = TriMesh::FaceHandle(int(fi));
-    const int mi = m.om.property(m.material, fh);
+    const int mi = m.material[fh];
     const bool hasMat = mi >= 0 && size_t(mi) < m.materials.size();
     const Material& mt = hasMat ? m.materials[mi] : defaultMaterial;
     static const MatTex kNone;
@@ -501,9 +501,9 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     Vec3d p[3];
     OpenMesh::Vec2f uv[3];
     int k = 0;
-    for (auto h : m.om.fh_range(fh)) {
-      p[k] = m.om.point(m.om.to_vertex_handle(h));
-      uv[k] = m.om.texcoord2D(h);
+    for (auto h : m.om().fh_range(fh)) {
+      p[k] = m.om().point(m.om().to_vertex_handle(h));
+      uv[k] = m.om().texcoord2D(h);
       ++k;
     }
     const Vec3d e1 = p[1] - p[0], e2 = p[2] - p[0];
@@ -717,14 +717,14 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   };
   auto bakeFace = [&](size_t fi, OIIO::TextureSystem::Perthread* thr, int part) -> FaceOut {
     const auto fh = TriMesh::FaceHandle(int(fi));
-    const int mi = m.om.property(m.material, fh);
+    const int mi = m.material[fh];
     if (!(part & kColourPart) || mi < 0 || size_t(mi) >= m.materials.size() || !exactColour[size_t(mi)])
       return bakeSampled(fi, thr, part);
     const Material& mt = m.materials[size_t(mi)];
     const MatTex& T = mats[size_t(mi)];
     OpenMesh::Vec2f uv[3];
     int k = 0;
-    for (auto h : m.om.fh_range(fh)) uv[k++] = m.om.texcoord2D(h);
+    for (auto h : m.om().fh_range(fh)) uv[k++] = m.om().texcoord2D(h);
     // The exact means walk the cells along the edges: footprints beyond 65536 texels per axis (or
     // non-finite UVs) keep the sampled path, whose cost does not grow with the footprint.
     for (const Level0* X : exactTex[size_t(mi)]) {
@@ -773,7 +773,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   // cached and computed items are the same bytes, for any thread count.
   std::vector<std::vector<int>> byMaterial(m.materials.size() + 1);  // [0]: faces without a material
   for (size_t fi = 0; fi < nf; ++fi) {
-    const int mi = m.om.property(m.material, TriMesh::FaceHandle(int(fi)));
+    const int mi = m.material[TriMesh::FaceHandle(int(fi))];
     byMaterial[(mi >= 0 && size_t(mi) < m.materials.size()) ? size_t(mi) + 1 : 0].push_back(int(fi));
   }
   Hash128 baseKey;
@@ -865,9 +865,9 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
         Hasher g;
         for (size_t i = b0; i < b1; ++i) {
           const auto fh = TriMesh::FaceHandle(faces[i]);
-          for (auto he : m.om.fh_range(fh)) {
-            const Vec3d& q = m.om.point(m.om.to_vertex_handle(he));
-            const OpenMesh::Vec2f& t = m.om.texcoord2D(he);
+          for (auto he : m.om().fh_range(fh)) {
+            const Vec3d& q = m.om().point(m.om().to_vertex_handle(he));
+            const OpenMesh::Vec2f& t = m.om().texcoord2D(he);
             g.addRaw(q.data(), sizeof(double) * 3).addRaw(t.data(), sizeof(float) * 2);
           }
         }
@@ -905,10 +905,10 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
   for (size_t fi = 0; fi < nf; ++fi) {
     const auto fh = TriMesh::FaceHandle(int(fi));
     const FaceOut& o = out[fi];
-    m.om.property(m.albedo, fh) = o.albedo;
-    m.om.property(m.specular, fh) = o.specular;
-    m.om.property(m.sggx, fh) = o.sggx;
-    m.om.property(m.coverage, fh) = o.coverage;
+    m.albedo[fh] = o.albedo;
+    m.specular[fh] = o.specular;
+    m.sggx[fh] = o.sggx;
+    m.coverage[fh] = o.coverage;
     R.coverage[fi] = o.coverage;
     R.samples += uint64_t(o.samples);
     if (o.samples > 0) ++R.texturedFaces;

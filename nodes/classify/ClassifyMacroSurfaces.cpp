@@ -47,7 +47,7 @@ NodeType makeClassifyMacroSurfacesNodeType() {
     const size_t nf = in->faceCount();
 
     auto out = std::make_shared<Mesh>(*in);
-    for (size_t f = 0; f < nf; ++f) out->om.property(out->macro, TriMesh::FaceHandle(int(f))) = res.macro[f];
+    for (size_t f = 0; f < nf; ++f) out->macro[TriMesh::FaceHandle(int(f))] = res.macro[f];
 
     auto flags = std::make_shared<FaceData>();
     flags->name = "macro";

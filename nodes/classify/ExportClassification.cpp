@@ -19,14 +19,14 @@ FileSet classificationFiles(const Mesh& m, const std::string& prefix, int imageS
   opt.comment = "lodgraph macro-surface classification: green = macro-surface, red = sub-resolution";
   opt.faceColors.resize(nf);
   for (size_t f = 0; f < nf; ++f) {
-    const bool macro = m.om.property(m.macro, TriMesh::FaceHandle(int(f))) != 0;
+    const bool macro = m.macro[TriMesh::FaceHandle(int(f))] != 0;
     const Rgb c = classificationColour(macro);
     opt.faceColors[f] = {uint8_t(c[0] * 255 + 0.5f), uint8_t(c[1] * 255 + 0.5f), uint8_t(c[2] * 255 + 0.5f)};
   }
   FileSet fs;
   fs.files.push_back({prefix + ".ply", writePlyBytes(m, opt)});
   Image im = renderPreview(
-      m, [&](int f) { return classificationColour(m.om.property(m.macro, TriMesh::FaceHandle(f)) != 0); }, imageSize,
+      m, [&](int f) { return classificationColour(m.macro[TriMesh::FaceHandle(f)] != 0); }, imageSize,
       imageSize, view);
   fs.files.push_back({prefix + ".png", encodePng(im, true)});
   return fs;

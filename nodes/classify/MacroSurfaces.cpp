@@ -39,7 +39,7 @@ inline int32_t findRoot(std::vector<int32_t>& p, int32_t a) {
 }  // namespace
 
 MacroTopology buildMacroTopology(const Mesh& m) {
-  const TriMesh& om = m.om;
+  const TriMesh& om = m.om();
   MacroTopology t;
   const size_t nv = om.n_vertices(), nf = om.n_faces(), ne = om.n_edges();
   t.pos.resize(nv);

@@ -26,8 +26,8 @@ OIIO::TextureSystem* textureSystem() {
 
 std::vector<bool> usedMaterials(const Mesh& m) {
   std::vector<bool> used(m.materials.size(), false);
-  for (auto f : m.om.faces()) {
-    int mi = m.om.property(m.material, f);
+  for (auto f : m.om().faces()) {
+    int mi = m.material[f];
     if (mi >= 0 && size_t(mi) < used.size()) used[mi] = true;
   }
   return used;

@@ -25,7 +25,7 @@ void put(std::string& out, T v) {
 }  // namespace
 
 std::string writePlyBytes(const Mesh& m, const PlyOptions& opt) {
-  const auto& om = m.om;
+  const auto& om = m.om();
   if (!opt.faceColors.empty() && opt.faceColors.size() != om.n_faces())
     throw ComputeError("PLY face colours: " + std::to_string(opt.faceColors.size()) + " colours for " +
                        std::to_string(om.n_faces()) + " faces");
@@ -50,7 +50,7 @@ std::string writePlyBytes(const Mesh& m, const PlyOptions& opt) {
     const auto& files = opt.alphaMaps;
     faceMap.assign(om.n_faces(), -1);
     for (auto f : om.faces()) {
-      const int32_t mi = om.property(m.material, f);
+      const int32_t mi = m.material[f];
       if (mi < 0 || size_t(mi) >= m.materials.size()) continue;
       const std::string& path = m.materials[size_t(mi)].alphaMap.path;
       auto it = std::lower_bound(files.begin(), files.end(), path);
@@ -68,13 +68,13 @@ std::string writePlyBytes(const Mesh& m, const PlyOptions& opt) {
     put<uint8_t>(out, 3);
     for (auto v : om.fv_range(f)) put<int32_t>(out, v.idx());
     if (opt.attributes) {
-      const Rgb& a = om.property(m.albedo, f);
-      const Rgb& s = om.property(m.specular, f);
-      const Sggx& g = om.property(m.sggx, f);
+      const Rgb& a = m.albedo[f];
+      const Rgb& s = m.specular[f];
+      const Sggx& g = m.sggx[f];
       for (float x : a) put<float>(out, x);
       for (float x : s) put<float>(out, x);
       for (float x : g) put<float>(out, x);
-      put<float>(out, om.property(m.coverage, f));
+      put<float>(out, m.coverage[f]);
     }
     if (!opt.faceColors.empty())
       for (uint8_t c : opt.faceColors[f.idx()]) put<uint8_t>(out, c);

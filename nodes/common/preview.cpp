@@ -26,7 +26,7 @@ Image renderPreview(const Mesh& m, const std::function<Rgb(int face)>& colour, i
   for (int y = 0; y < height; ++y)
     for (int x = 0; x < width; ++x)
       for (int c = 0; c < 3; ++c) im.at(x, y, c) = opt.background[c];
-  if (m.om.n_faces() == 0) return im;
+  if (m.om().n_faces() == 0) return im;
 
   if (dir.norm() == 0) dir = OpenMesh::Vec3d(0, 0, -1);
   const OpenMesh::Vec3d fwd = dir.normalized();
@@ -41,7 +41,7 @@ Image renderPreview(const Mesh& m, const std::function<Rgb(int face)>& colour, i
   if (radius <= 0) radius = 1;
   const double scale = 0.5 * 0.95 * std::min(width, height) / radius;
 
-  const auto& om = m.om;
+  const auto& om = m.om();
   std::vector<std::array<double, 3>> sp(om.n_vertices());
   for (auto v : om.vertices()) {
     OpenMesh::Vec3d q = om.point(v) - centre;

@@ -24,16 +24,16 @@ struct Buffers {
 
 Buffers buffersOf(const Mesh& m) {
   Buffers b;
-  b.positions.reserve(m.om.n_vertices() * 3);
-  for (auto v : m.om.vertices()) {
-    const auto& p = m.om.point(v);
+  b.positions.reserve(m.om().n_vertices() * 3);
+  for (auto v : m.om().vertices()) {
+    const auto& p = m.om().point(v);
     for (int i = 0; i < 3; ++i) b.positions.push_back(float(p[i]));
   }
-  b.indices.reserve(m.om.n_faces() * 3);
-  for (auto f : m.om.faces()) {
+  b.indices.reserve(m.om().n_faces() * 3);
+  for (auto f : m.om().faces()) {
     int k = 0;
-    for (auto h : m.om.fh_range(f)) {
-      b.indices.push_back(uint32_t(m.om.to_vertex_handle(h).idx()));
+    for (auto h : m.om().fh_range(f)) {
+      b.indices.push_back(uint32_t(m.om().to_vertex_handle(h).idx()));
       ++k;
     }
     if (k != 3) throw InputError("face " + std::to_string(f.idx()) + " of " + m.sourceName + " is not a triangle");
@@ -93,7 +93,7 @@ MeshoptIndices meshoptSimplifyIndices(const std::vector<float>& positions, const
 size_t compactBytes(const Mesh& m) { return lodexport::compactMeshBytes(m.vertexCount(), m.faceCount()); }
 
 Mesh meshFromIndices(const Mesh& in, const std::vector<uint32_t>& idx, size_t* droppedDegenerate, Interrupter& intr) {
-  const TriMesh& om = in.om;
+  const TriMesh& om = in.om();
   const size_t nv = om.n_vertices();
   if (idx.size() % 3) throw ComputeError("index buffer size " + std::to_string(idx.size()) + " is not a multiple of 3");
   std::vector<OpenMesh::Vec3d> centroid(om.n_faces());
@@ -154,34 +154,34 @@ Mesh meshFromIndices(const Mesh& in, const std::vector<uint32_t>& idx, size_t* d
     TriMesh::VertexHandle dv[3];
     for (int i = 0; i < 3; ++i) {
       auto& m = vmap[sv[i].idx()];
-      if (!m.is_valid()) m = out.om.add_vertex(om.point(sv[i]));
+      if (!m.is_valid()) m = out.editOm().add_vertex(om.point(sv[i]));
       dv[i] = m;
     }
     TriMesh::FaceHandle nf;
-    if (canAddFace(out.om, dv)) {
+    if (canAddFace(out.om(), dv)) {
       // add_face may still refuse (boundary re-linking): handled below, so its message is muted meanwhile.
       const bool wasOn = omerr().is_enabled();
       if (wasOn) omerr().disable();
-      nf = out.om.add_face(dv[0], dv[1], dv[2]);
+      nf = out.addTriangle(dv[0], dv[1], dv[2]);
       if (wasOn) omerr().enable();
     }
     if (!nf.is_valid()) {  // non-manifold in OpenMesh's sense: own copies of the three vertices
-      for (int i = 0; i < 3; ++i) dv[i] = out.om.add_vertex(om.point(sv[i]));
-      nf = out.om.add_face(dv[0], dv[1], dv[2]);
+      for (int i = 0; i < 3; ++i) dv[i] = out.editOm().add_vertex(om.point(sv[i]));
+      nf = out.addTriangle(dv[0], dv[1], dv[2]);
       if (!nf.is_valid()) throw ComputeError("cannot add output triangle " + std::to_string(t));
     }
-    for (auto h : out.om.fh_range(nf)) {
-      auto v = out.om.to_vertex_handle(h);
+    for (auto h : out.om().fh_range(nf)) {
+      auto v = out.om().to_vertex_handle(h);
       for (int i = 0; i < 3; ++i)
-        if (v == dv[i]) out.om.set_texcoord2D(h, uv[i]);
+        if (v == dv[i]) out.editOm().set_texcoord2D(h, uv[i]);
     }
-    out.om.property(out.albedo, nf) = om.property(in.albedo, best);
-    out.om.property(out.specular, nf) = om.property(in.specular, best);
-    out.om.property(out.sggx, nf) = om.property(in.sggx, best);
-    out.om.property(out.coverage, nf) = om.property(in.coverage, best);
-    out.om.property(out.material, nf) = om.property(in.material, best);
-    out.om.property(out.macro, nf) = om.property(in.macro, best);
-    out.om.property(out.source, nf) = om.property(in.source, best);
+    out.albedo[nf] = in.albedo[best];
+    out.specular[nf] = in.specular[best];
+    out.sggx[nf] = in.sggx[best];
+    out.coverage[nf] = in.coverage[best];
+    out.material[nf] = in.material[best];
+    out.macro[nf] = in.macro[best];
+    out.source[nf] = in.source[best];
   }
   if (droppedDegenerate) *droppedDegenerate = dropped;
   return out;

@@ -110,7 +110,7 @@ NodeType makeManifestLevelNodeType() {
       throw InputError("flags/leaving do not belong to this level's record (" + std::to_string(flags->faceCount()) + " flags, " +
                        std::to_string(rec->inFaces) + " record faces)");
     std::vector<uint8_t> keep(simplified.faceCount());
-    for (auto f : simplified.om.faces()) keep[size_t(f.idx())] = simplified.om.property(simplified.macro, f) != 0;
+    for (auto f : simplified.om().faces()) keep[size_t(f.idx())] = simplified.macro[f] != 0;
     std::vector<int32_t> toLod = lodexport::subsetVertexMap(simplified, keep, *mesh);
     Json vmap = Json::array(), parents = Json::array(), fade = Json::array(), fadeSrc = Json::array();
     size_t fadingVertices = 0;
@@ -135,7 +135,7 @@ NodeType makeManifestLevelNodeType() {
     if (nFade != leaving->faceCount())
       throw InputError("leaving has " + std::to_string(leaving->faceCount()) + " faces, flags mark " + std::to_string(nFade));
     if (arrays)
-      for (auto f : leaving->om.faces()) fadeSrc.push_back(leaving->om.property(leaving->source, f));
+      for (auto f : leaving->om().faces()) fadeSrc.push_back(leaving->source[f]);
 
     auto density = vol->find("density");
     if (!density) throw InputError("volume has no density grid");

@@ -17,18 +17,18 @@ std::vector<int32_t> subsetVertexMap(const Mesh& full, const std::vector<uint8_t
     throw ComputeError("subsetVertexMap: " + std::to_string(keep.size()) + " flags for " + std::to_string(full.faceCount()) + " faces");
   std::vector<int32_t> map(full.vertexCount(), -1);
   size_t j = 0;
-  for (auto f : full.om.faces()) {
+  for (auto f : full.om().faces()) {
     if (!keep[size_t(f.idx())]) continue;
     if (j >= sub.faceCount()) throw ComputeError("subsetVertexMap: the subset has fewer faces than kept faces");
     TriMesh::FaceHandle g(int(j++));
     TriMesh::VertexHandle fv[3];
     int n = 0;
-    for (auto v : full.om.fv_range(f)) fv[n++] = v;
-    for (auto gv : sub.om.fv_range(g)) {
-      const auto& p = sub.om.point(gv);
+    for (auto v : full.om().fv_range(f)) fv[n++] = v;
+    for (auto gv : sub.om().fv_range(g)) {
+      const auto& p = sub.om().point(gv);
       int hit = -1;
       for (int i = 0; i < 3 && hit < 0; ++i)
-        if (full.om.point(fv[i]) == p) hit = i;
+        if (full.om().point(fv[i]) == p) hit = i;
       if (hit < 0) throw ComputeError("subsetVertexMap: face " + std::to_string(j - 1) + " of the subset does not match face " +
                                       std::to_string(f.idx()));
       int32_t& m = map[size_t(fv[hit].idx())];
@@ -56,14 +56,14 @@ void appendf(std::string& s, const char* fmt, double a, double b, double c) {
 }  // namespace
 
 int cutoutMaterial(const Mesh& m, TriMesh::FaceHandle f) {
-  const int32_t mi = m.om.property(m.material, f);
+  const int32_t mi = m.material[f];
   if (mi < 0 || size_t(mi) >= m.materials.size() || m.materials[size_t(mi)].alphaMap.path.empty()) return -1;
   return mi;
 }
 
 size_t cutoutFaceCount(const Mesh& m) {
   size_t n = 0;
-  for (auto f : m.om.faces()) n += cutoutMaterial(m, f) >= 0;
+  for (auto f : m.om().faces()) n += cutoutMaterial(m, f) >= 0;
   return n;
 }
 
@@ -80,8 +80,8 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
   std::map<std::pair<std::array<int, 3>, int>, size_t> index;
   std::vector<uint32_t> faceGroup(m.faceCount());
   ObjFiles out;
-  for (auto f : m.om.faces()) {
-    const Rgb& a = m.om.property(m.albedo, f);
+  for (auto f : m.om().faces()) {
+    const Rgb& a = m.albedo[f];
     std::array<int, 3> q;
     for (int c = 0; c < 3; ++c) q[c] = int(std::lround(srgbEncode(a[c]) * float(levels - 1)));
     const int cm = cutouts ? cutoutMaterial(m, f) : -1;  // a face keeps its cut-out (cut-out mode only)
@@ -89,9 +89,9 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
     auto [it, added] = index.emplace(std::make_pair(q, cm), groups.size());
     if (added) groups.push_back({q, cm});
     Group& g = groups[it->second];
-    const Rgb& s = m.om.property(m.specular, f);
+    const Rgb& s = m.specular[f];
     for (int c = 0; c < 3; ++c) g.spec[c] += s[c];
-    g.coverage += m.om.property(m.coverage, f);
+    g.coverage += m.coverage[f];
     ++g.faces;
     faceGroup[size_t(f.idx())] = uint32_t(it->second);
   }
@@ -152,8 +152,8 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
         " triangles, faces in the order of the LoD's PLY\nmtllib " + mtlFileName + "\n";
   // std::to_chars(general, 9) prints exactly what printf("%.9g") prints, several times faster.
   char buf[200];
-  for (auto v : m.om.vertices()) {
-    const auto& p = m.om.point(v);
+  for (auto v : m.om().vertices()) {
+    const auto& p = m.om().point(v);
     char* e = buf;
     *e++ = 'v';
     for (int c = 0; c < 3; ++c) {
@@ -168,11 +168,11 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
   if (out.cutoutFaces) {
     cornerVt.assign(3 * m.faceCount(), 0);
     std::map<std::pair<float, float>, uint32_t> vtIndex;
-    for (auto f : m.om.faces()) {
+    for (auto f : m.om().faces()) {
       if (groups[faceGroup[size_t(f.idx())]].material < 0) continue;
       int k = 0;
-      for (auto h : m.om.fh_range(f)) {
-        const auto tc = m.om.texcoord2D(h);
+      for (auto h : m.om().fh_range(f)) {
+        const auto tc = m.om().texcoord2D(h);
         auto [it, added] = vtIndex.emplace(std::make_pair(tc[0], tc[1]), uint32_t(vtIndex.size() + 1));
         if (added) {
           char* e = buf;
@@ -191,7 +191,7 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
     }
   }
   int64_t current = -1;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const uint32_t g = faceGroup[size_t(f.idx())];
     if (int64_t(g) != current) {
       obj += "usemtl " + name(groups[g]) + "\n";
@@ -204,7 +204,7 @@ ObjFiles writeObj(const Mesh& m, const std::string& mtlFileName, int levels, con
     };
     obj += 'f';
     int k = 0;
-    for (auto v : m.om.fv_range(f)) {
+    for (auto v : m.om().fv_range(f)) {
       if (k == 3) break;  // triangles
       obj += ' ';
       number(uint32_t(v.idx() + 1));

@@ -37,12 +37,12 @@ NodeType makeExportPlyNodeType() {
     const std::string fc = ctx.getString("face_colors");
     if (fc != "none") {
       o.faceColors.resize(mesh->faceCount());
-      for (auto f : mesh->om.faces()) {
+      for (auto f : mesh->om().faces()) {
         std::array<uint8_t, 3> c;
         if (fc == "macro") {
-          c = mesh->om.property(mesh->macro, f) ? std::array<uint8_t, 3>{40, 200, 40} : std::array<uint8_t, 3>{220, 40, 40};
+          c = mesh->macro[f] ? std::array<uint8_t, 3>{40, 200, 40} : std::array<uint8_t, 3>{220, 40, 40};
         } else {
-          const Rgb& a = mesh->om.property(mesh->albedo, f);
+          const Rgb& a = mesh->albedo[f];
           for (int i = 0; i < 3; ++i) {
             float v = std::clamp(a[i], 0.f, 1.f);
             v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;

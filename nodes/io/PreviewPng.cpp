@@ -33,8 +33,8 @@ NodeType makePreviewPngNodeType() {
         *mesh,
         [&](int f) -> Rgb {
           auto fh = TriMesh::FaceHandle(f);
-          if (mesh->om.property(mesh->coverage, fh) < cut) return {-1.f, 0.f, 0.f};
-          return mesh->om.property(mesh->albedo, fh);
+          if (mesh->coverage[fh] < cut) return {-1.f, 0.f, 0.f};
+          return mesh->albedo[fh];
         },
         int(ctx.getInt("width")), int(ctx.getInt("height")), dir));
     auto fs = std::make_shared<FileSet>();

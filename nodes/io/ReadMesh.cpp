@@ -46,7 +46,7 @@ ReadMeshResult readMeshFile(const std::string& path, const io::BuildOptions& opt
   r.materialsDefined = soup.materialsDefined;
   r.warnings = std::move(soup.warnings);
   r.dependencies = std::move(soup.dependencies);
-  if (r.mesh.om.n_faces() == 0) throw InputError("every face of the mesh has zero area", path);
+  if (r.mesh.om().n_faces() == 0) throw InputError("every face of the mesh has zero area", path);
   return r;
 }
 

@@ -119,10 +119,10 @@ Mesh buildMesh(const MeshSoup& soup, const BuildOptions& opt, BuildStats& st, In
   // Only representatives that are used by a kept face become vertices (order: first use).
   std::vector<int32_t> vmap(soup.positions.size(), -1);
   const size_t nt = soup.trianglesRead();
-  m.om.reserve(st.weldedVertices, nt * 3 / 2, nt);
+  m.editOm().reserve(st.weldedVertices, nt * 3 / 2, nt);
   const bool hasUv = !soup.uvs.empty();
   if (!opt.weld)  // vertex for vertex, in input order
-    for (size_t i = 0; i < soup.positions.size(); ++i) vmap[i] = m.om.add_vertex(soup.positions[i]).idx();
+    for (size_t i = 0; i < soup.positions.size(); ++i) vmap[i] = m.editOm().add_vertex(soup.positions[i]).idx();
   for (size_t t = 0; t < nt; ++t) {
     if ((t & 4095) == 0) intr.checkpoint(float(t) / float(std::max<size_t>(nt, 1)));
     std::array<int32_t, 3> w;
@@ -140,38 +140,38 @@ Mesh buildMesh(const MeshSoup& soup, const BuildOptions& opt, BuildStats& st, In
     }
     std::array<TriMesh::VertexHandle, 3> vh;
     for (int k = 0; k < 3; ++k) {
-      if (vmap[w[k]] < 0) vmap[w[k]] = m.om.add_vertex(soup.positions[w[k]]).idx();
+      if (vmap[w[k]] < 0) vmap[w[k]] = m.editOm().add_vertex(soup.positions[w[k]]).idx();
       vh[k] = TriMesh::VertexHandle(vmap[w[k]]);
     }
     // Pre-check OpenMesh's add_face conditions (every vertex on the boundary or isolated, no
     // directed edge already used by a face) so refused faces do not spam OpenMesh's error log.
     bool ok = true;
     for (int k = 0; k < 3 && ok; ++k) {
-      if (!m.om.is_isolated(vh[k]) && !m.om.is_boundary(vh[k])) ok = false;
-      auto h = m.om.find_halfedge(vh[k], vh[(k + 1) % 3]);
-      if (h.is_valid() && !m.om.is_boundary(h)) ok = false;
+      if (!m.om().is_isolated(vh[k]) && !m.om().is_boundary(vh[k])) ok = false;
+      auto h = m.om().find_halfedge(vh[k], vh[(k + 1) % 3]);
+      if (h.is_valid() && !m.om().is_boundary(h)) ok = false;
     }
-    auto f = ok ? m.om.add_face(vh[0], vh[1], vh[2]) : TriMesh::FaceHandle();
+    auto f = ok ? m.addTriangle(vh[0], vh[1], vh[2]) : TriMesh::FaceHandle();
     if (!f.is_valid()) {
       // Non-manifold edge/vertex or orientation conflict: split the face off on its own vertices.
-      for (int k = 0; k < 3; ++k) vh[k] = m.om.add_vertex(soup.positions[w[k]]);
+      for (int k = 0; k < 3; ++k) vh[k] = m.editOm().add_vertex(soup.positions[w[k]]);
       st.duplicatedVertices += 3;
       ++st.splitNonManifold;
-      f = m.om.add_face(vh[0], vh[1], vh[2]);
+      f = m.addTriangle(vh[0], vh[1], vh[2]);
       if (!f.is_valid()) throw ComputeError("OpenMesh refused an isolated triangle", soup.sourceName);
     }
     m.setDefaultAttributes(f);
-    m.om.property(m.material, f) = soup.triMaterial.empty() ? -1 : soup.triMaterial[t];
-    m.om.property(m.source, f) = soup.triSource.empty() ? int32_t(t) : soup.triSource[t];
+    m.material[f] = soup.triMaterial.empty() ? -1 : soup.triMaterial[t];
+    m.source[f] = soup.triSource.empty() ? int32_t(t) : soup.triSource[t];
     if (soup.attributes) {
       const auto& A = *soup.attributes;
-      if (!A.albedo.empty()) m.om.property(m.albedo, f) = A.albedo[t];
-      if (!A.specular.empty()) m.om.property(m.specular, f) = A.specular[t];
-      if (!A.sggx.empty()) m.om.property(m.sggx, f) = A.sggx[t];
-      if (!A.coverage.empty()) m.om.property(m.coverage, f) = A.coverage[t];
+      if (!A.albedo.empty()) m.albedo[f] = A.albedo[t];
+      if (!A.specular.empty()) m.specular[f] = A.specular[t];
+      if (!A.sggx.empty()) m.sggx[f] = A.sggx[t];
+      if (!A.coverage.empty()) m.coverage[f] = A.coverage[t];
     }
-    for (auto h : m.om.fh_range(f)) {
-      auto v = m.om.to_vertex_handle(h);
+    for (auto h : m.om().fh_range(f)) {
+      auto v = m.om().to_vertex_handle(h);
       OpenMesh::Vec2f uv(0.f, 0.f);
       if (hasUv) {
         for (int k = 0; k < 3; ++k)
@@ -180,11 +180,11 @@ Mesh buildMesh(const MeshSoup& soup, const BuildOptions& opt, BuildStats& st, In
             if (ui >= 0) uv = soup.uvs[ui];
           }
       }
-      m.om.set_texcoord2D(h, uv);
+      m.editOm().set_texcoord2D(h, uv);
     }
   }
-  st.facesOut = m.om.n_faces();
-  st.verticesOut = m.om.n_vertices();
+  st.facesOut = m.om().n_faces();
+  st.verticesOut = m.om().n_vertices();
   return m;
 }
 

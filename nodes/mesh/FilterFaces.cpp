@@ -28,7 +28,7 @@ NodeType makeFilterFacesNodeType() {
       throw InputError("flags has " + std::to_string(flags->faceCount()) + " faces, the mesh " + std::to_string(m->faceCount()));
     bool macro = c.getString("keep") == "macro";
     auto out = std::make_shared<Mesh>(filterFaces(*m, [&](int f) {
-      bool isMacro = flags ? flags->at(size_t(f)) != 0.f : m->om.property(m->macro, TriMesh::FaceHandle(f)) != 0;
+      bool isMacro = flags ? flags->at(size_t(f)) != 0.f : m->macro[TriMesh::FaceHandle(f)] != 0;
       return isMacro == macro;
     }));
     c.output("mesh", std::shared_ptr<const Mesh>(out));

@@ -51,7 +51,7 @@ NodeType makeApplyCoverageNodeType() {
     if (cov->faceCount() != m->faceCount())
       throw InputError("coverage has " + std::to_string(cov->faceCount()) + " faces, the mesh " + std::to_string(m->faceCount()));
     auto out = std::make_shared<Mesh>(*m);
-    for (auto f : out->om.faces()) out->om.property(out->coverage, f) = cov->at(size_t(f.idx()));
+    for (auto f : out->om().faces()) out->coverage[f] = cov->at(size_t(f.idx()));
     c.output("mesh", std::shared_ptr<const Mesh>(out));
   };
   return t;

@@ -12,32 +12,32 @@ void appendFace(const Mesh& src, TriMesh::FaceHandle f, Mesh& dst, std::vector<T
   TriMesh::VertexHandle v[3];
   TriMesh::HalfedgeHandle hs[3];
   int k = 0;
-  for (auto h : src.om.fh_range(f)) {
+  for (auto h : src.om().fh_range(f)) {
     hs[k] = h;
-    auto sv = src.om.to_vertex_handle(h);
-    if (!vmap[sv.idx()].is_valid()) vmap[sv.idx()] = dst.om.add_vertex(src.om.point(sv));
+    auto sv = src.om().to_vertex_handle(h);
+    if (!vmap[sv.idx()].is_valid()) vmap[sv.idx()] = dst.editOm().add_vertex(src.om().point(sv));
     v[k++] = vmap[sv.idx()];
   }
-  auto nf = dst.om.add_face(v[0], v[1], v[2]);
+  auto nf = dst.addTriangle(v[0], v[1], v[2]);
   if (!nf.is_valid()) {  // would create a complex edge: give this face its own vertices
-    for (int i = 0; i < 3; ++i) v[i] = dst.om.add_vertex(dst.om.point(v[i]));
-    nf = dst.om.add_face(v[0], v[1], v[2]);
+    for (int i = 0; i < 3; ++i) v[i] = dst.editOm().add_vertex(dst.om().point(v[i]));
+    nf = dst.addTriangle(v[0], v[1], v[2]);
     if (!nf.is_valid()) throw std::runtime_error("cannot add face");
   }
   // Per-corner UVs: match the corner that points to the same vertex.
-  for (auto h : dst.om.fh_range(nf)) {
-    auto dv = dst.om.to_vertex_handle(h);
+  for (auto h : dst.om().fh_range(nf)) {
+    auto dv = dst.om().to_vertex_handle(h);
     for (int i = 0; i < 3; ++i)
-      if (v[i] == dv) dst.om.set_texcoord2D(h, src.om.texcoord2D(hs[i]));
+      if (v[i] == dv) dst.editOm().set_texcoord2D(h, src.om().texcoord2D(hs[i]));
   }
-  dst.om.property(dst.albedo, nf) = src.om.property(src.albedo, f);
-  dst.om.property(dst.specular, nf) = src.om.property(src.specular, f);
-  dst.om.property(dst.sggx, nf) = src.om.property(src.sggx, f);
-  dst.om.property(dst.coverage, nf) = src.om.property(src.coverage, f);
-  int mat = src.om.property(src.material, f);
-  dst.om.property(dst.material, nf) = mat < 0 ? mat : mat + materialOffset;
-  dst.om.property(dst.macro, nf) = src.om.property(src.macro, f);
-  dst.om.property(dst.source, nf) = src.om.property(src.source, f);
+  dst.albedo[nf] = src.albedo[f];
+  dst.specular[nf] = src.specular[f];
+  dst.sggx[nf] = src.sggx[f];
+  dst.coverage[nf] = src.coverage[f];
+  int mat = src.material[f];
+  dst.material[nf] = mat < 0 ? mat : mat + materialOffset;
+  dst.macro[nf] = src.macro[f];
+  dst.source[nf] = src.source[f];
 }
 
 void copyHeader(const Mesh& src, Mesh& dst) {
@@ -52,12 +52,12 @@ Mesh filterFaces(const Mesh& m, const std::function<bool(int)>& keep) {
   Mesh out;
   copyHeader(m, out);
   std::vector<int> kept;
-  kept.reserve(m.om.n_faces());
-  for (auto f : m.om.faces())
+  kept.reserve(m.om().n_faces());
+  for (auto f : m.om().faces())
     if (keep(f.idx())) kept.push_back(f.idx());
   // Upper bounds (every kept face's vertices, at most 3 edges per face): no reallocation while adding.
-  out.om.reserve(std::min(m.om.n_vertices(), 3 * kept.size()), std::min(m.om.n_edges(), 3 * kept.size()), kept.size());
-  std::vector<TriMesh::VertexHandle> vmap(m.om.n_vertices());
+  out.editOm().reserve(std::min(m.om().n_vertices(), 3 * kept.size()), std::min(m.om().n_edges(), 3 * kept.size()), kept.size());
+  std::vector<TriMesh::VertexHandle> vmap(m.om().n_vertices());
   for (int fi : kept) appendFace(m, TriMesh::FaceHandle(fi), out, vmap, 0);
   return out;
 }
@@ -75,25 +75,25 @@ bool hasDeletedElements(const TriMesh& om) {
 }  // namespace
 
 Mesh mergeMeshes(const Mesh& a, const Mesh& b) {
-  if (!hasDeletedElements(a.om)) {
+  if (!hasDeletedElements(a.om())) {
     // a is a valid mesh: copied as a whole (its vertices, faces, corners and attributes, in its order),
     // instead of re-adding its faces one by one; b's faces follow.
     Mesh out(a);
     if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;
     out.materials.insert(out.materials.end(), b.materials.begin(), b.materials.end());
-    out.om.reserve(a.om.n_vertices() + b.om.n_vertices(), a.om.n_edges() + b.om.n_edges(), a.om.n_faces() + b.om.n_faces());
-    std::vector<TriMesh::VertexHandle> vb(b.om.n_vertices());
-    for (auto f : b.om.faces()) appendFace(b, f, out, vb, int(a.materials.size()));
+    out.editOm().reserve(a.om().n_vertices() + b.om().n_vertices(), a.om().n_edges() + b.om().n_edges(), a.om().n_faces() + b.om().n_faces());
+    std::vector<TriMesh::VertexHandle> vb(b.om().n_vertices());
+    for (auto f : b.om().faces()) appendFace(b, f, out, vb, int(a.materials.size()));
     return out;
   }
   Mesh out;
   copyHeader(a, out);
   if (out.colorSpace.empty()) out.colorSpace = b.colorSpace;
   out.materials.insert(out.materials.end(), b.materials.begin(), b.materials.end());
-  out.om.reserve(a.om.n_vertices() + b.om.n_vertices(), a.om.n_edges() + b.om.n_edges(), a.om.n_faces() + b.om.n_faces());
-  std::vector<TriMesh::VertexHandle> va(a.om.n_vertices()), vb(b.om.n_vertices());
-  for (auto f : a.om.faces()) appendFace(a, f, out, va, 0);
-  for (auto f : b.om.faces()) appendFace(b, f, out, vb, int(a.materials.size()));
+  out.editOm().reserve(a.om().n_vertices() + b.om().n_vertices(), a.om().n_edges() + b.om().n_edges(), a.om().n_faces() + b.om().n_faces());
+  std::vector<TriMesh::VertexHandle> va(a.om().n_vertices()), vb(b.om().n_vertices());
+  for (auto f : a.om().faces()) appendFace(a, f, out, va, 0);
+  for (auto f : b.om().faces()) appendFace(b, f, out, vb, int(a.materials.size()));
   return out;
 }
 

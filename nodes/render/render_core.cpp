@@ -124,24 +124,24 @@ std::unique_ptr<MeshScene> buildMeshScene(const Mesh& m, AlphaSource alpha) {
   }
   std::vector<std::array<float, 3>> verts;
   verts.reserve(m.vertexCount());
-  for (auto v : m.om.vertices()) {
-    auto p = m.om.point(v);
+  for (auto v : m.om().vertices()) {
+    auto p = m.om().point(v);
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
       throw InputError("vertex " + std::to_string(v.idx()) + " has a non-finite position", where);
     verts.push_back({float(p[0]), float(p[1]), float(p[2])});
   }
   std::vector<std::array<uint32_t, 3>> opaqueTri, partialTri;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const size_t fi = size_t(f.idx());
     std::array<uint32_t, 3> t;
     OpenMesh::Vec3d p[3];
     float uv[6];
     int k = 0;
-    for (auto h : m.om.fh_range(f)) {
-      auto vh = m.om.to_vertex_handle(h);
+    for (auto h : m.om().fh_range(f)) {
+      auto vh = m.om().to_vertex_handle(h);
       t[k] = uint32_t(vh.idx());
-      p[k] = m.om.point(vh);
-      auto tc = m.om.texcoord2D(h);
+      p[k] = m.om().point(vh);
+      auto tc = m.om().texcoord2D(h);
       uv[2 * k] = tc[0];
       uv[2 * k + 1] = tc[1];
       ++k;
@@ -151,20 +151,20 @@ std::unique_ptr<MeshScene> buildMeshScene(const Mesh& m, AlphaSource alpha) {
     double nl = n.norm();
     if (nl > 0) n /= nl;
     S->normal[fi] = {float(n[0]), float(n[1]), float(n[2])};
-    S->albedo[fi] = m.om.property(m.albedo, f);
-    S->specular[fi] = m.om.property(m.specular, f);
-    const Sggx& sg = m.om.property(m.sggx, f);
+    S->albedo[fi] = m.albedo[f];
+    S->specular[fi] = m.specular[f];
+    const Sggx& sg = m.sggx[f];
     for (int c = 0; c < 6; ++c) S->sggx[fi][c] = sg[c];
     for (float x : S->specular[fi])
       if (x > 0) S->anySpecular = true;
     // Alpha decision.
-    const int mi = m.om.property(m.material, f);
+    const int mi = m.material[f];
     const bool hasMat = mi >= 0 && size_t(mi) < m.materials.size();
     PartialFace pf{};
     pf.face = uint32_t(fi);
     pf.alphaMap = -1;
     pf.cutoff = -1.f;
-    float cov = m.om.property(m.coverage, f);
+    float cov = m.coverage[f];
     if (alpha == AlphaSource::Textures && hasMat) {
       const Material& mt = m.materials[mi];
       if (matMap[mi] >= 0) {

@@ -15,7 +15,7 @@
 namespace lodgraph {
 
 namespace {
-constexpr uint32_t kRecordFormat = 1;
+constexpr uint32_t kRecordFormat = 2;  // 2: inUv
 // Plain 3-vector of the collapse loop. OpenMesh's VectorT (std::array + std::transform/accumulate) left
 // stack round trips in the hot loops at -O2 (perf: ~25% of the loop); these operators evaluate the very
 // same expressions in the same order (a+b componentwise, dot = (x*x' + y*y') + z*z', cross as OpenMesh's
@@ -62,6 +62,7 @@ void serializeCollapseRecord(const CollapseRecord& r, ByteWriter& w) {
   w.u32(r.inVertices);
   w.u32(r.inFaces);
   w.pod(r.inGeometry);
+  w.pod(r.inUv);
   w.f64(r.resolution);
   w.vec(r.ops);
   w.vec(r.entryFace);
@@ -81,6 +82,7 @@ std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& rd) 
   r->inVertices = rd.u32();
   r->inFaces = rd.u32();
   r->inGeometry = rd.pod<Hash128>();
+  r->inUv = rd.pod<Hash128>();
   r->resolution = rd.f64();
   r->ops = rd.vec<CollapseOp>();
   r->entryFace = rd.vec<uint32_t>();
@@ -90,7 +92,7 @@ std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& rd) 
   r->outFaceSource = rd.vec<uint32_t>();
   r->outCornerSource = rd.vec<uint32_t>();
   r->geometry = deserializeMesh(rd);
-  const size_t nvo = r->geometry->om.n_vertices(), nfo = r->geometry->om.n_faces();
+  const size_t nvo = r->geometry->om().n_vertices(), nfo = r->geometry->om().n_faces();
   if (r->entryFace.size() != r->entryWeight.size()) throw bad("entry arrays differ in size");
   if (r->vertexMap.size() != r->inVertices || r->faceMap.size() != r->inFaces) throw bad("map sizes");
   if (r->outFaceSource.size() != nfo || r->outCornerSource.size() != 3 * nfo) throw bad("output face arrays");
@@ -134,58 +136,18 @@ nlohmann::json Stats::toJson() const {
           {"rejected_error", rejectedError},   {"heap_pops", heapPops}};
 }
 
-namespace {
-// The geometry hash is XXH3 over: the vertex count, the positions, the face count, then the corners (uint32
-// to-vertex of each face's halfedge and of its two successors) of the non-deleted faces. geometryHashHead adds
-// the part before the corners (hashGeometry and the Simplifier's own corner pass both use it).
-void geometryHashHead(Hasher& h, const TriMesh& om) {
-  h.add(uint64_t(om.n_vertices()));
-  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
-  h.add(uint64_t(om.n_faces()));
-}
-
-// geometryHash(m) and, if `cornerUV` is given, the per-corner UVs of every face in corner order (3F + k, k
-// counted from halfedge_handle(F)) from the same walk over the faces (the checked replay needs both).
-Hash128 hashGeometry(const Mesh& m, std::vector<OpenMesh::Vec2f>* cornerUV) {
-  const TriMesh& om = m.om;
-  Hasher h;
-  geometryHashHead(h, om);
-  // The corners, streamed in chunks (XXH3 streaming: the same digest as one addRaw of the whole corner array).
-  const size_t nf = om.n_faces();
-  const OpenMesh::Vec2f* tc = om.htexcoords2D();
-  OpenMesh::Vec2f* uv = nullptr;
-  if (cornerUV) cornerUV->resize(3 * nf), uv = cornerUV->data();
-  constexpr size_t kChunk = 3 * 1024;
-  uint32_t idx[kChunk];
-  size_t n = 0;
-  for (size_t f = 0; f < nf; ++f) {
-    const FH fh{int(f)};
-    if (om.status(fh).deleted()) continue;  // its UVs are never read: the hash then differs from any record's
-    HH he = om.halfedge_handle(fh);
-    for (int k = 0; k < 3; ++k) {
-      if (uv) uv[3 * f + k] = tc[he.idx()];
-      idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
-      he = om.next_halfedge_handle(he);
-    }
-    if (n == kChunk) h.addRaw(idx, n * 4), n = 0;
-  }
-  if (n) h.addRaw(idx, n * 4);
-  return h.digest();
-}
-}  // namespace
-
-Hash128 geometryHash(const Mesh& m) { return hashGeometry(m, nullptr); }
+Hash128 geometryHash(const Mesh& m) { return m.topologyHashes().geometry; }
 
 std::vector<double> gatherAttributes(const Mesh& m) {
-  const TriMesh& om = m.om;
+  const TriMesh& om = m.om();
   std::vector<double> a(om.n_faces() * kChannels);
   for (auto f : om.faces()) {
     double* d = &a[size_t(f.idx()) * kChannels];
-    const Rgb& al = om.property(m.albedo, f);
-    const Rgb& sp = om.property(m.specular, f);
-    const Sggx& s = om.property(m.sggx, f);
+    const Rgb& al = m.albedo[f];
+    const Rgb& sp = m.specular[f];
+    const Sggx& s = m.sggx[f];
     for (int c = 0; c < 3; ++c) d[c] = al[c], d[3 + c] = sp[c];
-    d[6] = om.property(m.coverage, f);
+    d[6] = m.coverage[f];
     for (int c = 0; c < 6; ++c) d[7 + c] = s[c];
   }
   return a;
@@ -486,7 +448,7 @@ class Simplifier {
  public:
   Simplifier(const Mesh& in, const Options& opt, Stats& st, Interrupter& intr, CollapseRecord& rec,
              std::vector<double>* attrs)
-      : in_(in), iom_(in.om), opt_(opt), st_(st), intr_(intr), rec_(rec), attrs_(attrs) {
+      : in_(in), iom_(in.om()), opt_(opt), st_(st), intr_(intr), rec_(rec), attrs_(attrs) {
     r2_ = opt.resolution * opt.resolution;
     maxErr2_ = opt.maxError > 0 ? opt.maxError * opt.maxError : std::numeric_limits<double>::infinity();
   }
@@ -558,7 +520,7 @@ class Simplifier {
   // the cache footprint of the loop.
   void init() {
     const size_t nv = iom_.n_vertices(), nf = iom_.n_faces(), ne = iom_.n_edges();
-    const uint8_t* macro = iom_.property(in_.macro).data_vector().data();
+    const uint8_t* macro = in_.macro.values().data();
     // Input pass: corners (in the order of halfedge_handle(f)), locks. A vertex is locked if it touches a
     // sub-resolution face, has a boundary halfedge (OpenMesh's is_boundary(v) || !is_manifold(v): an
     // outgoing boundary halfedge exists then, and a non-manifold vertex has at least two) or has no face.
@@ -566,6 +528,13 @@ class Simplifier {
     faceAlive_.assign(nf, 1);
     enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4, kInF1 = 8 };
     std::vector<uint8_t> vs(nv, 0);
+    // rec.inUv (= in.topologyHashes().uv) from the same pass: the corner UVs streamed in chunks.
+    const OpenMesh::Vec2f* itc = iom_.htexcoords2D();
+    Hasher uvHash;
+    uvHash.add(uint64_t(nf));
+    constexpr size_t kUvChunk = 3 * 1024;
+    OpenMesh::Vec2f uvBuf[kUvChunk];
+    size_t nUv = 0;
     for (size_t f = 0; f < nf; ++f) {
       HH h = iom_.halfedge_handle(FH(int(f)));
       const uint8_t lockAll = macro[f] ? 0 : kLocked;
@@ -574,12 +543,16 @@ class Simplifier {
       for (uint32_t k = 0; k < 3; ++k) {
         const uint32_t v = uint32_t(iom_.to_vertex_handle(h).idx());
         gfv_[3 * f + k] = v;
+        uvBuf[nUv++] = itc[h.idx()];
         vs[v] |= kHasFace | lockAll;
         if (!iom_.face_handle(iom_.opposite_halfedge_handle(h)).is_valid()) vs[v] |= kLocked, vs[prevV] |= kLocked;
         prevV = v;
         h = iom_.next_halfedge_handle(h);
       }
+      if (nUv == kUvChunk) uvHash.addRaw(uvBuf, nUv * sizeof(OpenMesh::Vec2f)), nUv = 0;
     }
+    if (nUv) uvHash.addRaw(uvBuf, nUv * sizeof(OpenMesh::Vec2f));
+    rec_.inUv = uvHash.digest();
     {  // geometryHash(in) from these corners (no deleted faces: checked), without a second OpenMesh walk
       Hasher h;
       geometryHashHead(h, iom_);
@@ -1177,7 +1150,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
                                                       std::vector<double>* inlineAttrs) {
   if (!(opt.resolution > 0) || !std::isfinite(opt.resolution))
     throw ParamError("resolution", "must be a finite number > 0 (world units)");
-  const TriMesh& iom = in.om;
+  const TriMesh& iom = in.om();
   if (iom.n_vertices() > uint64_t(INT32_MAX) || iom.n_faces() > uint64_t(INT32_MAX) / 3)
     throw InputError("Simplify: mesh too large (" + std::to_string(iom.n_faces()) + " faces)", in.sourceName);
   {  // through the property arrays (the skipping iterators and per-element accessors cost ~20 ns per element)
@@ -1224,7 +1197,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   size_t nfo = 0;
   for (size_t f = 0; f < nf; ++f) nfo += s.faceAlive_[f];
   auto geo = std::make_shared<Mesh>();
-  TriMesh& om = geo->om;
+  TriMesh& om = geo->editOm();
   rec->vertexMap.assign(nv, -1);
   std::vector<int32_t>& par = s.parent;  // path-compressed in place (not used afterwards)
   for (size_t v = 0; v < nv; ++v) {
@@ -1258,20 +1231,21 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       rec->outFaceSource[f++] = uint32_t(F);
     }
     b.writeTo(om);
+    geo->resizeAttributes();
     OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
     for (size_t v = 0; v < nv; ++v)
       if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
   }
   {
-    Rgb* al = om.property(geo->albedo).data_vector().data();
-    Rgb* sp = om.property(geo->specular).data_vector().data();
-    Sggx* sg = om.property(geo->sggx).data_vector().data();
-    float* cov = om.property(geo->coverage).data_vector().data();
-    int32_t* mat = om.property(geo->material).data_vector().data();
-    uint8_t* mac = om.property(geo->macro).data_vector().data();
-    int32_t* src = om.property(geo->source).data_vector().data();
-    const uint8_t* imac = iom.property(in.macro).data_vector().data();
-    const int32_t* isrc = iom.property(in.source).data_vector().data();
+    Rgb* al = geo->albedo.values().data();
+    Rgb* sp = geo->specular.values().data();
+    Sggx* sg = geo->sggx.values().data();
+    float* cov = geo->coverage.values().data();
+    int32_t* mat = geo->material.values().data();
+    uint8_t* mac = geo->macro.values().data();
+    int32_t* src = geo->source.values().data();
+    const uint8_t* imac = in.macro.values().data();
+    const int32_t* isrc = in.source.values().data();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
     OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
     for (size_t f = 0; f < nfo; ++f) {
@@ -1301,7 +1275,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
 
 namespace {
 void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
-  const TriMesh& iom = attributed.om;
+  const TriMesh& iom = attributed.om();
   if (iom.n_vertices() != rec.inVertices || iom.n_faces() != rec.inFaces)
     throw InputError("PrefilterReplay: input mesh has " + std::to_string(iom.n_vertices()) + " vertices / " +
                          std::to_string(iom.n_faces()) + " faces, the record expects " + std::to_string(rec.inVertices) +
@@ -1310,21 +1284,21 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
   if (!rec.geometry) throw InputError("PrefilterReplay: record has no geometry");
 }
 
-// `cornerUV`: the corner UVs of `attributed` (hashGeometry), or null when `attributed` is the very mesh `rec`
-// was computed from: the output corners then already hold these UVs (simplifyMacroSurfaces copies them from the
-// same input corners, outCornerSource), and writing them again would store the same values.
-std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed,
-                                      const std::vector<OpenMesh::Vec2f>* cornerUV, Interrupter& intr) {
-  const TriMesh& iom = attributed.om;
-  const Rgb* ial = iom.property(attributed.albedo).data_vector().data();
-  const Rgb* isp = iom.property(attributed.specular).data_vector().data();
-  const Sggx* isg = iom.property(attributed.sggx).data_vector().data();
-  const float* icov = iom.property(attributed.coverage).data_vector().data();
-  const int32_t* imat = iom.property(attributed.material).data_vector().data();
-  const OpenMesh::Vec2f* cuv = cornerUV ? cornerUV->data() : nullptr;
-  // Only the faces named by the log are filtered: they get a dense slot (in order of first use) and
-  // the same arithmetic as applyOp; every other face keeps its input attributes (a float -> double ->
-  // float round trip is exact, so this equals filtering all faces). Cost O(entries) + O(output faces).
+// The output shares the record geometry's topology (connectivity, positions, corner UVs) and gets its own
+// attribute columns. `ownUVs`: the attributed mesh's corner UVs differ from those the record was computed with
+// (TopologyHashes::uv != rec.inUv, e.g. a UV edit): the output then gets its own topology with the attributed
+// mesh's UVs on its corners (outCornerSource); otherwise the record's corners already hold these very UVs
+// (simplifyMacroSurfaces copied them from the same input corners).
+std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed, bool ownUVs, Interrupter& intr) {
+  const Rgb* ial = attributed.albedo.data();
+  const Rgb* isp = attributed.specular.data();
+  const Sggx* isg = attributed.sggx.data();
+  const float* icov = attributed.coverage.data();
+  const int32_t* imat = attributed.material.data();
+  // Only the faces named by the log are filtered: they get a dense slot (in order of first use: the rows a
+  // collapse touches are then mostly near each other) and the same arithmetic as applyOp; every other face keeps
+  // its input attributes (a float -> double -> float round trip is exact, so this equals filtering all faces).
+  // Cost O(entries) + O(output faces).
   constexpr uint32_t kNoSlot = 0xffffffffu;
   std::vector<uint32_t> slot(rec.entryFace.empty() ? 0 : rec.inFaces, kNoSlot);  // none: no face is filtered
   std::vector<double> attrs;
@@ -1345,35 +1319,58 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
     const CollapseOp& op = rec.ops[i];
     applyOpRows(rec, op, attrs.data(), [&](uint32_t f) { return slot[f]; });  // addressed through the slots
   }
-  auto out = std::make_shared<Mesh>(*rec.geometry);
+  const Mesh& geo = *rec.geometry;
+  auto out = std::make_shared<Mesh>();
+  out->shareTopology(geo);
   out->materials = attributed.materials;
   out->colorSpace = attributed.colorSpace;
   out->sourceName = attributed.sourceName;
-  TriMesh& om = out->om;
-  Rgb* oal = om.property(out->albedo).data_vector().data();
-  Rgb* osp = om.property(out->specular).data_vector().data();
-  Sggx* osg = om.property(out->sggx).data_vector().data();
-  float* ocov = om.property(out->coverage).data_vector().data();
-  int32_t* omat = om.property(out->material).data_vector().data();
-  OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
-  const size_t nfo = om.n_faces();
-  for (size_t f = 0; f < nfo; ++f) {
-    const uint32_t F = rec.outFaceSource[f];
-    if (slot.empty() || slot[F] == kNoSlot) {
-      oal[f] = ial[F], osp[f] = isp[F], osg[f] = isg[F], ocov[f] = icov[F];
-    } else {
-      const double* d = &attrs[size_t(slot[F]) * kChannels];
-      for (int c = 0; c < 3; ++c) oal[f][c] = float(d[c]), osp[f][c] = float(d[3 + c]);
-      ocov[f] = float(d[6]);
-      for (int c = 0; c < 6; ++c) osg[f][c] = float(d[7 + c]);
+  out->macro = geo.macro;
+  out->source = geo.source;
+  const size_t nfo = geo.om().n_faces();
+  // No collapse (every output face is the input face of the same index, as on the sub-resolution-only levels of
+  // a tree): the output's attributes are the input's, so its columns share them (copy-on-write, no copy).
+  bool identity = rec.ops.empty() && nfo == rec.inFaces;
+  for (size_t f = 0; identity && f < nfo; ++f) identity = rec.outFaceSource[f] == f;
+  if (identity) {
+    out->albedo.share(attributed.albedo), out->specular.share(attributed.specular), out->sggx.share(attributed.sggx);
+    out->coverage.share(attributed.coverage), out->material.share(attributed.material);
+  } else {
+    // The columns are appended to (reserve + push_back): no zero-fill before the writes.
+    auto& oal = out->albedo.values();
+    auto& osp = out->specular.values();
+    auto& osg = out->sggx.values();
+    auto& ocov = out->coverage.values();
+    auto& omat = out->material.values();
+    oal.reserve(nfo), osp.reserve(nfo), osg.reserve(nfo), ocov.reserve(nfo), omat.reserve(nfo);
+    for (size_t f = 0; f < nfo; ++f) {
+      const uint32_t F = rec.outFaceSource[f];
+      if (slot.empty() || slot[F] == kNoSlot) {
+        oal.push_back(ial[F]), osp.push_back(isp[F]), osg.push_back(isg[F]), ocov.push_back(icov[F]);
+      } else {
+        const double* d = &attrs[size_t(slot[F]) * kChannels];
+        oal.push_back({float(d[0]), float(d[1]), float(d[2])});
+        osp.push_back({float(d[3]), float(d[4]), float(d[5])});
+        ocov.push_back(float(d[6]));
+        osg.push_back({float(d[7]), float(d[8]), float(d[9]), float(d[10]), float(d[11]), float(d[12])});
+      }
+      omat.push_back(imat[F]);
     }
-    omat[f] = imat[F];
-    if (!cuv) continue;
-    HH oh = om.halfedge_handle(FH(int(f)));
-    const uint32_t* cs = &rec.outCornerSource[3 * f];
-    for (int k = 0; k < 3; ++k) {
-      otc[oh.idx()] = cuv[cs[k]];
-      oh = om.next_halfedge_handle(oh);
+  }
+  if (ownUVs) {
+    const TriMesh& iom = attributed.om();
+    const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+    TriMesh& om = out->editOm();  // copies the shared topology
+    OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
+    for (size_t f = 0; f < nfo; ++f) {
+      HH oh = om.halfedge_handle(FH(int(f)));
+      const uint32_t* cs = &rec.outCornerSource[3 * f];
+      for (int k = 0; k < 3; ++k) {
+        HH ih = iom.halfedge_handle(FH(int(cs[k] / 3)));  // corner cs[k] % 3 of input face cs[k] / 3
+        for (uint32_t j = cs[k] % 3; j > 0; --j) ih = iom.next_halfedge_handle(ih);
+        otc[oh.idx()] = itc[ih.idx()];
+        oh = om.next_halfedge_handle(oh);
+      }
     }
   }
   return out;
@@ -1382,16 +1379,16 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
 
 std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& attributed, Interrupter& intr) {
   checkReplayInput(rec, attributed);
-  std::vector<OpenMesh::Vec2f> uv;
-  if (!(hashGeometry(attributed, &uv) == rec.inGeometry))  // the input check and the corner UVs in one walk
+  const TopologyHashes th = attributed.topologyHashes();  // memoized on the (shared) topology
+  if (!(th.geometry == rec.inGeometry))
     throw InputError("PrefilterReplay: input mesh geometry (positions/faces) differs from the simplified mesh's",
                      attributed.sourceName);
-  return replayUnchecked(rec, attributed, &uv, intr);
+  return replayUnchecked(rec, attributed, !(th.uv == rec.inUv), intr);
 }
 
 std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr) {
   checkReplayInput(rec, simplifiedInput);
-  return replayUnchecked(rec, simplifiedInput, nullptr, intr);  // rec.geometry already has its corner UVs
+  return replayUnchecked(rec, simplifiedInput, false, intr);  // rec.geometry already has its corner UVs
 }
 
 }  // namespace simplify

@@ -57,7 +57,8 @@ static_assert(sizeof(CollapseOp) == 48, "CollapseOp must have no implicit paddin
 
 struct CollapseRecord {
   uint32_t inVertices = 0, inFaces = 0;
-  Hash128 inGeometry;  // hash of the input positions + face corners (replay checks it)
+  Hash128 inGeometry;  // TopologyHashes::geometry of the input: positions + face corners (replay checks it)
+  Hash128 inUv;        // TopologyHashes::uv of the input: its corner UVs (replay shares the output topology if equal)
   double resolution = 0;
   std::vector<CollapseOp> ops;
   std::vector<uint32_t> entryFace;
@@ -66,7 +67,8 @@ struct CollapseRecord {
   std::vector<int32_t> faceMap;           // input face -> output face, -1 if collapsed
   std::vector<uint32_t> outFaceSource;    // output face -> input face
   std::vector<uint32_t> outCornerSource;  // output corner 3f+k -> input corner 3F+k' (k from halfedge_handle)
-  std::shared_ptr<const Mesh> geometry;   // simplified geometry, default reflectance, macro/source carried
+  std::shared_ptr<const Mesh> geometry;   // simplified geometry, default reflectance, macro/source carried; the
+                                          // replay's output shares its topology (Mesh copy-on-write)
   size_t memoryBytes() const;
 };
 

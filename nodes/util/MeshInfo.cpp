@@ -6,18 +6,18 @@ namespace lodgraph {
 
 nlohmann::json meshInfo(const Mesh& m) {
   nlohmann::json j;
-  const TriMesh& om = m.om;
+  const TriMesh& om = m.om();
   double area = 0, macroArea = 0;
   size_t macro = 0;
   std::map<int, size_t> perMat;
   for (auto f : om.faces()) {
     double a = m.faceArea(f);
     area += a;
-    if (om.property(m.macro, f)) {
+    if (m.macro[f]) {
       ++macro;
       macroArea += a;
     }
-    ++perMat[om.property(m.material, f)];
+    ++perMat[m.material[f]];
   }
   size_t boundary = 0;
   for (auto e : om.edges()) boundary += om.is_boundary(e);

@@ -27,26 +27,26 @@ voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, con
   const bool tex = maps && maps->size() > 0;
   if (tex) s.alphaMaps = maps;
   s.positions.reserve(mesh.vertexCount());
-  for (auto v : mesh.om.vertices()) {
-    auto p = mesh.om.point(v);
+  for (auto v : mesh.om().vertices()) {
+    auto p = mesh.om().point(v);
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
       throw InputError("vertex " + std::to_string(v.idx()) + " has a non-finite position", where);
     s.positions.push_back({float(p[0]), float(p[1]), float(p[2])});
   }
-  for (auto f : mesh.om.faces()) {
+  for (auto f : mesh.om().faces()) {
     size_t i = size_t(f.idx());
-    if (sel == VoxelFaceSelection::SubResolution && mesh.om.property(mesh.macro, f) != 0) continue;
+    if (sel == VoxelFaceSelection::SubResolution && mesh.macro[f] != 0) continue;
     if (sel == VoxelFaceSelection::Select && select->at(i) == 0.f) continue;
-    float c = coverage ? coverage->at(i) : mesh.om.property(mesh.coverage, f);
+    float c = coverage ? coverage->at(i) : mesh.coverage[f];
     if (!(c >= 0.f && c <= 1.f))
       throw InputError("face " + std::to_string(i) + " has coverage " + std::to_string(c) + " outside [0,1]", where);
     std::array<uint32_t, 3> t;
     voxel::TexAlpha ta;
     int k = 0;
-    for (auto h : mesh.om.fh_range(f)) {  // the corners in fv_range order, with their UVs
+    for (auto h : mesh.om().fh_range(f)) {  // the corners in fv_range order, with their UVs
       if (k == 3) throw InputError("face " + std::to_string(i) + " is not a triangle", where);
-      t[k] = uint32_t(mesh.om.to_vertex_handle(h).idx());
-      const auto tc = mesh.om.texcoord2D(h);
+      t[k] = uint32_t(mesh.om().to_vertex_handle(h).idx());
+      const auto tc = mesh.om().texcoord2D(h);
       ta.uv[2 * k] = tc[0];
       ta.uv[2 * k + 1] = tc[1];
       ++k;
@@ -56,7 +56,7 @@ voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, con
     s.faceIds.push_back(uint32_t(i));
     s.coverage.push_back(c);
     if (tex) {
-      const int mi = mesh.om.property(mesh.material, f);
+      const int mi = mesh.material[f];
       ta.map = maps->mapOfMaterial(mi);
       if (ta.map >= 0) {
         const Material& mt = mesh.materials[size_t(mi)];

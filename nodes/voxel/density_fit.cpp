@@ -194,10 +194,10 @@ FaceAttributes FaceAttributes::fromMesh(const Mesh& m) {
   fa.albedo.resize(n);
   fa.specular.resize(n);
   fa.sggx.resize(n);
-  for (auto f : m.om.faces()) {
-    fa.albedo[f.idx()] = m.om.property(m.albedo, f);
-    fa.specular[f.idx()] = m.om.property(m.specular, f);
-    fa.sggx[f.idx()] = m.om.property(m.sggx, f);
+  for (auto f : m.om().faces()) {
+    fa.albedo[f.idx()] = m.albedo[f];
+    fa.specular[f.idx()] = m.specular[f];
+    fa.sggx[f.idx()] = m.sggx[f];
   }
   fa.colorSpace = m.colorSpace;
   return fa;

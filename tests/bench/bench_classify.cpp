@@ -52,8 +52,8 @@ const BenchMesh* oak() {
     auto [lo, hi] = mesh.bounds();
     b->diag = (hi - lo).norm();
     double sum = 0;
-    for (auto e : mesh.om.edges()) sum += mesh.om.calc_edge_length(e);
-    b->meanEdge = sum / double(mesh.om.n_edges());
+    for (auto e : mesh.om().edges()) sum += mesh.om().calc_edge_length(e);
+    b->meanEdge = sum / double(mesh.om().n_edges());
     b->faces = mesh.faceCount();
     return b;
   }();

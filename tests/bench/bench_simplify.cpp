@@ -49,9 +49,9 @@ std::shared_ptr<Mesh> makeIcosphere(int levels) {
   lodgraph::test::icosphere(levels, pts, tris);
   auto m = std::make_shared<Mesh>();
   std::vector<TriMesh::VertexHandle> vh;
-  for (auto& p : pts) vh.push_back(m->om.add_vertex(p));
+  for (auto& p : pts) vh.push_back(m->editOm().add_vertex(p));
   for (auto& f : tris) m->addTriangle(vh[f[0]], vh[f[1]], vh[f[2]]);
-  for (auto h : m->om.halfedges()) m->om.set_texcoord2D(h, {0.f, 0.f});  // defined bytes (BM_OutputHash)
+  for (auto h : m->om().halfedges()) m->editOm().set_texcoord2D(h, {0.f, 0.f});  // defined bytes (BM_OutputHash)
   return m;
 }
 
@@ -94,9 +94,9 @@ const Case* getCase(int which, bool classified, double rel, benchmark::State& st
   c->r = rel * (hi - lo).norm();
   std::vector<uint8_t> macro;
   if (classified) macro = classify::classifyMacroSurfaces(*c->mesh, c->r, intr).macro;
-  for (auto f : c->mesh->om.faces()) {
+  for (auto f : c->mesh->om().faces()) {
     const uint8_t m = classified ? macro[f.idx()] : 1;
-    c->mesh->om.property(c->mesh->macro, f) = m;
+    c->mesh->macro[f] = m;
     c->macroFaces += m;
   }
   return (cache[key] = std::move(c)).get();
@@ -143,9 +143,19 @@ void BM_Simplify(benchmark::State& state) {
       benchmark::Counter(double(st.inputFaces), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
-// Replay of the record over the mesh's attributes (PrefilterReplay: checked replay, re-hashes the input),
-// and its speed-up over one full simplification (the Simplify node: simplify + replay over its own input,
-// replayPrefilterOnInput) timed in the same run.
+// A copy of `m` whose topology is its own and has no memoized hashes (as a mesh freshly read or built by a
+// stage that edits geometry): a replay over it pays the full input check (the topology hash walk).
+Mesh unhashedCopy(const Mesh& m) {
+  Mesh c(m);
+  c.editOm();  // copies the shared topology; the copy's hashes are computed on first use
+  return c;
+}
+
+// Replay of the record over the mesh's attributes (PrefilterReplay: checked replay) and its speed-up over one
+// full simplification (the Simplify node: simplify + replay over its own input, replayPrefilterOnInput) timed in
+// the same run. replay_ms / speedup: the input's topology hashes are memoized (computed once per topology: a mesh
+// loaded from the cache has them from deserialization; meshes that only change attributes share them).
+// replay_cold_ms / speedup_cold: the input check hashes the input's topology first.
 void BM_Replay(benchmark::State& state) {
   const int which = int(state.range(0));
   const bool classified = state.range(1) != 0;
@@ -165,22 +175,31 @@ void BM_Replay(benchmark::State& state) {
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
-  double best = 1e30;
+  double best = 1e30, cold = 1e30;
   for (auto _ : state) {
-    const double t0 = cpuSeconds();
+    double t0 = cpuSeconds();
     auto out = S::replayPrefilter(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
     best = std::min(best, cpuSeconds() - t0);
+    out.reset();
+    const Mesh fresh = unhashedCopy(*c->mesh);
+    t0 = cpuSeconds();
+    out = S::replayPrefilter(*rec, fresh, intr);
+    benchmark::DoNotOptimize(out.get());
+    cold = std::min(cold, cpuSeconds() - t0);
   }
   state.counters["collapses"] = double(rec->ops.size());
   state.counters["full_ms"] = full * 1e3;
   state.counters["replay_ms"] = best * 1e3;
   state.counters["speedup"] = full / best;
+  state.counters["replay_cold_ms"] = cold * 1e3;
+  state.counters["speedup_cold"] = full / cold;
 }
 
 // Replay vs full simplification on every level of a LoD chain: level k simplifies the previous
 // level's output at r_k = 0.0025 x 2^k x bbox diagonal (k = 0..4), macro flags from
-// ClassifyMacroSurfaces at r_k (not timed). Args: asset (0 oak_medium, 1 spot, 2 oak_film), level.
+// ClassifyMacroSurfaces at r_k (not timed). replay_ms / replay_cold_ms as in BM_Replay (memoized / unhashed
+// input topology). Args: asset (0 oak_medium, 1 spot, 2 oak_film), level.
 struct Level {
   std::shared_ptr<Mesh> mesh;  // input of the level, with macro flags
   double r = 0;
@@ -203,7 +222,7 @@ const std::vector<Level>* getChain(int which, benchmark::State& state) {
     Level L;
     L.r = 0.0025 * std::ldexp(1.0, k) * diag;
     auto macro = classify::classifyMacroSurfaces(*cur, L.r, intr).macro;
-    for (auto f : cur->om.faces()) cur->om.property(cur->macro, f) = macro[f.idx()];
+    for (auto f : cur->om().faces()) cur->macro[f] = macro[f.idx()];
     L.mesh = cur;
     chain.push_back(L);
     S::Options o;
@@ -233,32 +252,36 @@ void BM_ReplayLevels(benchmark::State& state) {
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
-  double best = 1e30, hashT = 1e30, copyT = 1e30, floorT = 1e30;
-  const TriMesh& iom = L.mesh->om;
-  const Rgb* ial = iom.property(L.mesh->albedo).data_vector().data();
-  const Rgb* isp = iom.property(L.mesh->specular).data_vector().data();
-  const Sggx* isg = iom.property(L.mesh->sggx).data_vector().data();
-  const float* icov = iom.property(L.mesh->coverage).data_vector().data();
-  const int32_t* imat = iom.property(L.mesh->material).data_vector().data();
+  double best = 1e30, cold = 1e30, hashT = 1e30, floorT = 1e30;
+  const Rgb* ial = L.mesh->albedo.data();
+  const Rgb* isp = L.mesh->specular.data();
+  const Sggx* isg = L.mesh->sggx.data();
+  const float* icov = L.mesh->coverage.data();
+  const int32_t* imat = L.mesh->material.data();
   const size_t nfo = rec->outFaceSource.size();
   for (auto _ : state) {
     double t0 = cpuSeconds();
-    auto out = S::replayPrefilter(*rec, *L.mesh, intr);
+    auto out = S::replayPrefilter(*rec, *L.mesh, intr);  // memoized topology hashes
     benchmark::DoNotOptimize(out.get());
     best = std::min(best, cpuSeconds() - t0);
     out.reset();
-    // Where the replay's time goes, timed in the same iteration: the input check (geometry hash), a copy of
-    // the record's geometry (connectivity, positions, UVs, default attributes: what the output mesh holds), and
-    // the floor of any replay that materialises its output: gathering the output's per-face attributes (56
-    // bytes a face: albedo, specular, SGGX, coverage, material) into fresh arrays.
-    t0 = cpuSeconds();
-    benchmark::DoNotOptimize(S::geometryHash(*L.mesh));
-    hashT = std::min(hashT, cpuSeconds() - t0);
-    t0 = cpuSeconds();
-    auto copy = std::make_unique<Mesh>(*rec->geometry);
-    benchmark::DoNotOptimize(copy.get());
-    copyT = std::min(copyT, cpuSeconds() - t0);
-    copy.reset();
+    {
+      const Mesh fresh = unhashedCopy(*L.mesh);
+      t0 = cpuSeconds();
+      out = S::replayPrefilter(*rec, fresh, intr);  // the input check hashes the topology first
+      benchmark::DoNotOptimize(out.get());
+      cold = std::min(cold, cpuSeconds() - t0);
+      out.reset();
+    }
+    // Where the replay's time goes, timed in the same iteration: the input check's hash walk on an unhashed
+    // topology, and the floor of any replay that materialises its output: gathering the output's per-face
+    // attributes (56 bytes a face: albedo, specular, SGGX, coverage, material) into fresh arrays.
+    {
+      const Mesh fresh = unhashedCopy(*L.mesh);
+      t0 = cpuSeconds();
+      benchmark::DoNotOptimize(fresh.topologyHashes());
+      hashT = std::min(hashT, cpuSeconds() - t0);
+    }
     t0 = cpuSeconds();
     {
       std::unique_ptr<Rgb[]> al(new Rgb[nfo]), sp(new Rgb[nfo]);
@@ -275,9 +298,10 @@ void BM_ReplayLevels(benchmark::State& state) {
     floorT = std::min(floorT, cpuSeconds() - t0);
   }
   state.counters["hash_ms"] = hashT * 1e3;
-  state.counters["copy_ms"] = copyT * 1e3;
   state.counters["floor_ms"] = floorT * 1e3;
   state.counters["full_per_floor"] = full / floorT;  // the largest speed-up a replay that writes its output can have
+  state.counters["replay_cold_ms"] = cold * 1e3;
+  state.counters["speedup_cold"] = full / cold;
   state.counters["faces_in"] = double(st.inputFaces);
   state.counters["macro_faces"] = double(st.macroFaces);
   state.counters["collapses"] = double(st.collapses);
@@ -302,7 +326,7 @@ void BM_OutputHash(benchmark::State& state) {
     ByteWriter w;
     serializeMesh(m, w);
     h.add(w.bytes());
-    const TriMesh& om = m.om;
+    const TriMesh& om = m.om();
     for (size_t i = 0; i < om.n_halfedges(); ++i) {
       const TriMesh::HalfedgeHandle hh{int(i)};
       h.add(uint64_t(uint32_t(om.to_vertex_handle(hh).idx())) | uint64_t(uint32_t(om.next_halfedge_handle(hh).idx())) << 32);
@@ -322,7 +346,7 @@ void BM_OutputHash(benchmark::State& state) {
         o.resolution = variant ? 0.03 * diag : 0.0025 * std::ldexp(1.0, k) * diag;
         std::vector<uint8_t> macro;
         if (!variant) macro = classify::classifyMacroSurfaces(*cur, o.resolution, intr).macro;
-        for (auto f : cur->om.faces()) cur->om.property(cur->macro, f) = variant ? 1 : macro[f.idx()];
+        for (auto f : cur->om().faces()) cur->macro[f] = variant ? 1 : macro[f.idx()];
         auto rec = S::simplifyMacroSurfaces(*cur, o, intr);
         ByteWriter w;
         serializeCollapseRecord(*rec, w);
@@ -349,7 +373,7 @@ void BM_Meshopt(benchmark::State& state) {
   o.resolution = c->r;
   S::Stats st;
   S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
-  const TriMesh& om = c->mesh->om;
+  const TriMesh& om = c->mesh->om();
   std::vector<float> pos;
   for (auto v : om.vertices())
     for (int k = 0; k < 3; ++k) pos.push_back(float(om.point(v)[k]));

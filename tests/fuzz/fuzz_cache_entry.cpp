@@ -67,10 +67,10 @@ namespace {
 std::shared_ptr<Mesh> seedMesh() {
   auto m = std::make_shared<Mesh>();
   TriMesh::VertexHandle v[4];
-  for (int i = 0; i < 4; ++i) v[i] = m->om.add_vertex({double(i & 1), double(i >> 1), 0.25 * i});
-  for (auto f : {m->om.add_face(v[0], v[1], v[2]), m->om.add_face(v[1], v[3], v[2])}) {
+  for (int i = 0; i < 4; ++i) v[i] = m->editOm().add_vertex({double(i & 1), double(i >> 1), 0.25 * i});
+  for (auto f : {m->addTriangle(v[0], v[1], v[2]), m->addTriangle(v[1], v[3], v[2])}) {
     m->setDefaultAttributes(f);
-    for (auto h : m->om.fh_range(f)) m->om.set_texcoord2D(h, {0.5f, 0.25f});
+    for (auto h : m->om().fh_range(f)) m->editOm().set_texcoord2D(h, {0.5f, 0.25f});
   }
   m->materials.emplace_back();
   m->sourceName = "seed.obj";

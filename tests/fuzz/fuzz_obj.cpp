@@ -75,7 +75,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         io::BuildStats st;
         Mesh mesh = io::buildMesh(soup, opt, st, intr);
         check(st.facesOut + st.droppedDegenerate == soup.trianglesRead(), "every triangle output or counted as dropped");
-        check(mesh.om.n_faces() == st.facesOut, "face count matches the stats");
+        check(mesh.om().n_faces() == st.facesOut, "face count matches the stats");
       },
       /*allowRuntimeError=*/false);
 

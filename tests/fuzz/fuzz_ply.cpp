@@ -60,8 +60,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         Mesh m = readPlyMesh(writePlyBytes(first), "quantized.ply");
         std::string out = writePlyBytes(m);
         Mesh back = readPlyMesh(out, "roundtrip.ply");
-        check(back.om.n_vertices() == m.om.n_vertices(), "round trip keeps the vertex count");
-        check(back.om.n_faces() == m.om.n_faces(), "round trip keeps the face count");
+        check(back.om().n_vertices() == m.om().n_vertices(), "round trip keeps the vertex count");
+        check(back.om().n_faces() == m.om().n_faces(), "round trip keeps the face count");
         check(writePlyBytes(back) == out, "round trip is a fixed point");
       },
       /*allowRuntimeError=*/false);

@@ -158,16 +158,16 @@ void registerAll(NodeRegistry& r) {
       auto m = std::make_shared<Mesh>();
       std::vector<TriMesh::VertexHandle> v;
       for (int y = 0; y <= n; ++y)
-        for (int x = 0; x <= n; ++x) v.push_back(m->om.add_vertex({double(x), double(y), 0.0}));
+        for (int x = 0; x <= n; ++x) v.push_back(m->editOm().add_vertex({double(x), double(y), 0.0}));
       for (int y = 0; y < n; ++y)
         for (int x = 0; x < n; ++x) {
           auto a = v[y * (n + 1) + x], b = v[y * (n + 1) + x + 1], cc = v[(y + 1) * (n + 1) + x + 1], d = v[(y + 1) * (n + 1) + x];
           for (auto f : {m->addTriangle(a, b, cc), m->addTriangle(a, cc, d)}) {
             float k = float(f.idx());
-            m->om.property(m->albedo, f) = {k, k + 0.5f, 1.f};
-            m->om.property(m->coverage, f) = 1.f / (1.f + k);
-            m->om.property(m->sggx, f) = {1, 2, 3, 0.1f * k, 0.2f, 0.3f};
-            for (auto h : m->om.fh_range(f)) m->om.set_texcoord2D(h, {float(x) / n, float(y) / n});
+            m->albedo[f] = {k, k + 0.5f, 1.f};
+            m->coverage[f] = 1.f / (1.f + k);
+            m->sggx[f] = {1, 2, 3, 0.1f * k, 0.2f, 0.3f};
+            for (auto h : m->om().fh_range(f)) m->editOm().set_texcoord2D(h, {float(x) / n, float(y) / n});
           }
         }
       c.output("mesh", std::shared_ptr<const Mesh>(m));
@@ -185,7 +185,7 @@ void registerAll(NodeRegistry& r) {
       count(c.nodeId());
       auto m = c.requireInput<Mesh>("mesh");
       double a = 0;
-      for (auto f : m->om.faces()) a += m->faceArea(f);
+      for (auto f : m->om().faces()) a += m->faceArea(f);
       c.output("out", table(a));
     };
     r.add(t);

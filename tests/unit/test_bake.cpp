@@ -32,16 +32,16 @@ void writeImage(const std::string& path, int w, int h, int nch, const std::vecto
 // One triangle in the z=0 plane with the given UVs, using material 0.
 Mesh triangle(Vec2f a, Vec2f b, Vec2f c, const Material& mat) {
   Mesh m;
-  auto v0 = m.om.add_vertex(Vec3d(a[0], a[1], 0));
-  auto v1 = m.om.add_vertex(Vec3d(b[0], b[1], 0));
-  auto v2 = m.om.add_vertex(Vec3d(c[0], c[1], 0));
+  auto v0 = m.editOm().add_vertex(Vec3d(a[0], a[1], 0));
+  auto v1 = m.editOm().add_vertex(Vec3d(b[0], b[1], 0));
+  auto v2 = m.editOm().add_vertex(Vec3d(c[0], c[1], 0));
   if ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0) std::swap(v1, v2);
   auto f = m.addTriangle(v0, v1, v2);
-  for (auto h : m.om.fh_range(f)) {
-    auto p = m.om.point(m.om.to_vertex_handle(h));
-    m.om.set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+  for (auto h : m.om().fh_range(f)) {
+    auto p = m.om().point(m.om().to_vertex_handle(h));
+    m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
   }
-  m.om.property(m.material, f) = 0;
+  m.material[f] = 0;
   m.materials = {mat};
   return m;
 }
@@ -162,8 +162,8 @@ TEST(Bake, CheckerMeanMatchesExactIntegralAndBeatsOneLookup) {
     auto r1 = bake::bakeAttributes(m, *cfg, one, intr);
     auto rN = bake::bakeAttributes(m, *cfg, many, intr);
     EXPECT_EQ(rN.samples, 256u);
-    const float a1 = r1.mesh.om.property(r1.mesh.albedo, TriMesh::FaceHandle(0))[0];
-    const float aN = rN.mesh.om.property(rN.mesh.albedo, TriMesh::FaceHandle(0))[0];
+    const float a1 = r1.mesh.albedo[TriMesh::FaceHandle(0)][0];
+    const float aN = rN.mesh.albedo[TriMesh::FaceHandle(0)][0];
     worst1 = std::max(worst1, std::abs(a1 - exact) / exact);
     worstN = std::max(worstN, std::abs(aN - exact) / exact);
     EXPECT_NEAR(aN, exact, 0.01 * exact) << "triangle " << t[0] << " " << t[1] << " " << t[2];
@@ -202,8 +202,8 @@ TEST(Bake, ExactColourMeanIsTheTexelIntegralForAnySampleCount) {
       o.minSamples = o.maxSamples = n;
       auto r = bake::bakeAttributes(m, *cfg, o, intr);
       EXPECT_EQ(r.samples, uint64_t(n));
-      const Rgb al = r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0));
-      const Rgb sp = r.mesh.om.property(r.mesh.specular, TriMesh::FaceHandle(0));
+      const Rgb al = r.mesh.albedo[TriMesh::FaceHandle(0)];
+      const Rgb sp = r.mesh.specular[TriMesh::FaceHandle(0)];
       for (int ch = 0; ch < 3; ++ch) {
         const double d = exactMean(s.checker, s.W, s.H, 3, ch, tr[0], tr[1], tr[2]);
         const double g = exactMean(s.gradient, s.W, s.H, 3, ch, tr[0], tr[1], tr[2]);
@@ -219,7 +219,7 @@ TEST(Bake, ExactColourMeanIsTheTexelIntegralForAnySampleCount) {
   bake::BakeOptions o;
   o.minSamples = o.maxSamples = 256;
   auto r = bake::bakeAttributes(huge, *cfg, o, intr);
-  EXPECT_NEAR(r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0))[0], 0.5f * 0.5f, 0.02f);
+  EXPECT_NEAR(r.mesh.albedo[TriMesh::FaceHandle(0)][0], 0.5f * 0.5f, 0.02f);
 }
 
 TEST(Bake, GradientMeanIsCentroidValueAndAdaptiveCountsFollowFootprint) {
@@ -233,7 +233,7 @@ TEST(Bake, GradientMeanIsCentroidValueAndAdaptiveCountsFollowFootprint) {
   Interrupter intr;
   bake::BakeOptions o;  // defaults: adaptive 1..256
   auto r = bake::bakeAttributes(m, *cfg, o, intr);
-  const Rgb al = r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0));
+  const Rgb al = r.mesh.albedo[TriMesh::FaceHandle(0)];
   for (int ch = 0; ch < 3; ++ch) {
     const double exact = exactMean(s.gradient, s.W, s.H, 3, ch, a, b, c);
     // The bilinear interpolant of a linear ramp is linear away from the wrap seam: mean = centroid value.
@@ -275,8 +275,8 @@ TEST(Bake, SubTexelFaceWithOneSampleMatchesDenseBake) {
       auto r1 = bake::bakeAttributes(m, *cfg, few, intr);
       auto rN = bake::bakeAttributes(m, *cfg, dense, intr);
       EXPECT_EQ(r1.samples, 1u);
-      const double a1 = r1.mesh.om.property(r1.mesh.albedo, TriMesh::FaceHandle(0))[0];
-      const double aN = rN.mesh.om.property(rN.mesh.albedo, TriMesh::FaceHandle(0))[0];
+      const double a1 = r1.mesh.albedo[TriMesh::FaceHandle(0)][0];
+      const double aN = rN.mesh.albedo[TriMesh::FaceHandle(0)][0];
       const double exact = exactMean(s.checker, s.W, s.H, 3, 0, a, b, c);
       EXPECT_NEAR(aN, exact, 0.01 * 0.8);
       // Worst case: a face straddling a 0.1 -> 0.9 checker edge, where the value swings across the texel.
@@ -298,23 +298,23 @@ TEST(Bake, UntexturedRoughnessGivesClosedFormSggx) {
   mat.roughness = 0.3f;
   Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
   // Tilt the triangle so that n is not axis-aligned.
-  for (auto v : m.om.vertices()) {
-    auto p = m.om.point(v);
-    m.om.point(v) = Vec3d(p[0], p[1] * 0.6, p[1] * 0.8 + 0.3 * p[0]);
+  for (auto v : m.om().vertices()) {
+    auto p = m.om().point(v);
+    m.editOm().point(v) = Vec3d(p[0], p[1] * 0.6, p[1] * 0.8 + 0.3 * p[0]);
   }
   Interrupter intr;
   auto r = bake::bakeAttributes(m, *cfg, {}, intr);
   auto f = TriMesh::FaceHandle(0);
-  auto h = r.mesh.om.halfedge_handle(f);
-  Vec3d p0 = r.mesh.om.point(r.mesh.om.from_vertex_handle(h));
-  Vec3d p1 = r.mesh.om.point(r.mesh.om.to_vertex_handle(h));
-  Vec3d p2 = r.mesh.om.point(r.mesh.om.to_vertex_handle(r.mesh.om.next_halfedge_handle(h)));
+  auto h = r.mesh.om().halfedge_handle(f);
+  Vec3d p0 = r.mesh.om().point(r.mesh.om().from_vertex_handle(h));
+  Vec3d p1 = r.mesh.om().point(r.mesh.om().to_vertex_handle(h));
+  Vec3d p2 = r.mesh.om().point(r.mesh.om().to_vertex_handle(r.mesh.om().next_halfedge_handle(h)));
   Vec3d n = OpenMesh::cross(p1 - p0, p2 - p0).normalized();
   Sggx want = surfaceSggx(n, 0.3, 1e-4);
-  Sggx got = r.mesh.om.property(r.mesh.sggx, f);
+  Sggx got = r.mesh.sggx[f];
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(got[i], want[i], 1e-6) << i;
-  EXPECT_EQ(r.mesh.om.property(r.mesh.albedo, f), mat.diffuse);
-  EXPECT_EQ(r.mesh.om.property(r.mesh.coverage, f), 1.f);
+  EXPECT_EQ(r.mesh.albedo[f], mat.diffuse);
+  EXPECT_EQ(r.mesh.coverage[f], 1.f);
   EXPECT_EQ(r.mesh.colorSpace, "lin_rec709");
 }
 
@@ -350,7 +350,7 @@ TEST(Bake, NormalMapTiltsAndRoughensSggx) {
     bake::BakeOptions o;
     o.minSamples = o.maxSamples = samples;
     auto r = bake::bakeAttributes(m, *cfg, o, intr);
-    return r.mesh.om.property(r.mesh.sggx, TriMesh::FaceHandle(0));
+    return r.mesh.sggx[TriMesh::FaceHandle(0)];
   };
   const Sggx none = bakeWith(""), flatS = bakeWith("flat.exr"), tiltS = bakeWith("tilt.exr"), bump = bakeWith("bumpy.exr");
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(flatS[i], none[i], 1e-5) << i;
@@ -397,21 +397,21 @@ TEST(Bake, PaletteAlphaCoverageFromTrnsPng) {
   mat.alphaMap.path = png;
   // Two triangles covering the whole texture: their coverage-area-mean is the image's mean alpha.
   Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
-  auto v3 = m.om.add_vertex(Vec3d(1, 1, 0));
+  auto v3 = m.editOm().add_vertex(Vec3d(1, 1, 0));
   auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
   ASSERT_TRUE(f2.is_valid());
-  for (auto h : m.om.fh_range(f2)) {
-    auto p = m.om.point(m.om.to_vertex_handle(h));
-    m.om.set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+  for (auto h : m.om().fh_range(f2)) {
+    auto p = m.om().point(m.om().to_vertex_handle(h));
+    m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
   }
-  m.om.property(m.material, f2) = 0;
+  m.material[f2] = 0;
   Interrupter intr;
   bake::BakeOptions o;
   o.maxSamples = 1024;
   auto r = bake::bakeAttributes(m, *cfg, o, intr);
   ASSERT_EQ(r.coverage.size(), 2u);
   EXPECT_NEAR(0.5 * (r.coverage[0] + r.coverage[1]), meanAlpha, 0.01);
-  EXPECT_EQ(r.mesh.om.property(r.mesh.coverage, TriMesh::FaceHandle(1)), r.coverage[1]);
+  EXPECT_EQ(r.mesh.coverage[TriMesh::FaceHandle(1)], r.coverage[1]);
   // The texture's report names the texture_paint role of the built-in config.
   bool found = false;
   for (const auto& t : r.textures)
@@ -443,7 +443,7 @@ TEST(Bake, MissingTextureErrorNamesFileAndMaterialOrFallsBack) {
   bake::BakeOptions o;
   o.missing = bake::MissingTexture::Constant;
   auto r = bake::bakeAttributes(m, *cfg, o, intr);
-  EXPECT_EQ(r.mesh.om.property(r.mesh.albedo, TriMesh::FaceHandle(0)), mat.diffuse);
+  EXPECT_EQ(r.mesh.albedo[TriMesh::FaceHandle(0)], mat.diffuse);
   ASSERT_EQ(r.warnings.size(), 1u);
   EXPECT_NE(r.warnings[0].find("bark_color.jpg"), std::string::npos);
 }
@@ -462,9 +462,9 @@ TEST(Bake, DeterministicAcrossThreadCountsOnAsset) {
   auto a = run(1), b = run(2);
   ASSERT_EQ(a.mesh.faceCount(), 13872u);
   size_t leavesPartial = 0;
-  for (auto f : a.mesh.om.faces()) {
-    ASSERT_EQ(a.mesh.om.property(a.mesh.albedo, f), b.mesh.om.property(b.mesh.albedo, f));
-    ASSERT_EQ(a.mesh.om.property(a.mesh.sggx, f), b.mesh.om.property(b.mesh.sggx, f));
+  for (auto f : a.mesh.om().faces()) {
+    ASSERT_EQ(a.mesh.albedo[f], b.mesh.albedo[f]);
+    ASSERT_EQ(a.mesh.sggx[f], b.mesh.sggx[f]);
     ASSERT_EQ(a.coverage[f.idx()], b.coverage[f.idx()]);
     const float c = a.coverage[f.idx()];
     ASSERT_GE(c, 0.f);

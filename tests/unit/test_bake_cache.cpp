@@ -164,15 +164,15 @@ Mesh twoMaterialStrip(int n, const std::string& a, const std::string& b) {
   m.materials = {ma, mb};
   for (int i = 0; i < n; ++i) {
     const double x = i % 200, y = i / 200;
-    auto v0 = m.om.add_vertex(OpenMesh::Vec3d(x, y, 0));
-    auto v1 = m.om.add_vertex(OpenMesh::Vec3d(x + 0.9, y, 0));
-    auto v2 = m.om.add_vertex(OpenMesh::Vec3d(x, y + 0.9, 0.1 * (i % 3)));
+    auto v0 = m.editOm().add_vertex(OpenMesh::Vec3d(x, y, 0));
+    auto v1 = m.editOm().add_vertex(OpenMesh::Vec3d(x + 0.9, y, 0));
+    auto v2 = m.editOm().add_vertex(OpenMesh::Vec3d(x, y + 0.9, 0.1 * (i % 3)));
     auto f = m.addTriangle(v0, v1, v2);
     const float u = float(x) / 200.f, v = float(y) / 200.f;
     const OpenMesh::Vec2f uv[3] = {{u, v}, {u + 0.03f, v}, {u, v + 0.03f}};
     int k = 0;
-    for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, uv[k++]);
-    m.om.property(m.material, f) = (i / 7) % 3 == 0 ? 1 : 0;
+    for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, uv[k++]);
+    m.material[f] = (i / 7) % 3 == 0 ? 1 : 0;
   }
   return m;
 }
@@ -227,18 +227,18 @@ TEST(BakeItems, CachedItemsGiveTheBytesOfAFullBakeAndATextureEditRebakesOnlyItsM
   EXPECT_EQ(meshBytes(edited.mesh), meshBytes(coldEdited.mesh));
   EXPECT_NE(meshBytes(edited.mesh), meshBytes(plain.mesh));
   size_t changedA = 0, changedB = 0;
-  for (auto f : m.om.faces()) {
-    const bool differs = edited.mesh.om.property(edited.mesh.albedo, f) != plain.mesh.om.property(plain.mesh.albedo, f);
-    (m.om.property(m.material, f) == 1 ? changedB : changedA) += differs;
+  for (auto f : m.om().faces()) {
+    const bool differs = edited.mesh.albedo[f] != plain.mesh.albedo[f];
+    (m.material[f] == 1 ? changedB : changedA) += differs;
   }
   EXPECT_EQ(changedA, 0u);
   EXPECT_GT(changedB, 13000u);
-  for (auto f : m.om.faces())  // the SGGX does not read the diffuse map here
-    ASSERT_EQ(edited.mesh.om.property(edited.mesh.sggx, f), plain.mesh.om.property(plain.mesh.sggx, f)) << f.idx();
+  for (auto f : m.om().faces())  // the SGGX does not read the diffuse map here
+    ASSERT_EQ(edited.mesh.sggx[f], plain.mesh.sggx[f]) << f.idx();
 
   // Moving one vertex of a material-0 face re-bakes only the item holding that face.
   Mesh moved = m;
-  moved.om.set_point(TriMesh::VertexHandle(1), moved.om.point(TriMesh::VertexHandle(1)) + OpenMesh::Vec3d(0, 0, 0.5));
+  moved.editOm().set_point(TriMesh::VertexHandle(1), moved.om().point(TriMesh::VertexHandle(1)) + OpenMesh::Vec3d(0, 0, 0.5));
   const int computedBeforeMove = cache.computed;
   auto mv = bake::bakeAttributes(moved, *cfg, o, intr, &fn);
   EXPECT_EQ(mv.itemsBaked, 1u);

@@ -333,20 +333,20 @@ TEST_F(ChainOutputs, LongEdgesOfEachLodAreUntouchedEdgesOfThePreviousLod) {
     ASSERT_EQ(stats.at("output_faces").get<size_t>(), outm.faceCount());
     if (k == 0) EXPECT_GT(stats.at("collapses").get<size_t>(), 0u);
     std::set<std::pair<int, int>> untouched;
-    for (auto e : in->om.edges()) {
-      auto h = in->om.halfedge_handle(e, 0);
-      int a = in->om.from_vertex_handle(h).idx(), b = in->om.to_vertex_handle(h).idx();
-      if ((in->om.point(TriMesh::VertexHandle(a)) - in->om.point(TriMesh::VertexHandle(b))).norm() <= rk) continue;
+    for (auto e : in->om().edges()) {
+      auto h = in->om().halfedge_handle(e, 0);
+      int a = in->om().from_vertex_handle(h).idx(), b = in->om().to_vertex_handle(h).idx();
+      if ((in->om().point(TriMesh::VertexHandle(a)) - in->om().point(TriMesh::VertexHandle(b))).norm() <= rk) continue;
       int oa = rec->vertexMap[a], ob = rec->vertexMap[b];
-      if (outm.om.point(TriMesh::VertexHandle(oa)) == in->om.point(TriMesh::VertexHandle(a)) &&
-          outm.om.point(TriMesh::VertexHandle(ob)) == in->om.point(TriMesh::VertexHandle(b)))
+      if (outm.om().point(TriMesh::VertexHandle(oa)) == in->om().point(TriMesh::VertexHandle(a)) &&
+          outm.om().point(TriMesh::VertexHandle(ob)) == in->om().point(TriMesh::VertexHandle(b)))
         untouched.insert({std::min(oa, ob), std::max(oa, ob)});
     }
     size_t longEdges = 0;
-    for (auto e : outm.om.edges()) {
-      auto h = outm.om.halfedge_handle(e, 0);
-      int a = outm.om.from_vertex_handle(h).idx(), b = outm.om.to_vertex_handle(h).idx();
-      if ((outm.om.point(TriMesh::VertexHandle(a)) - outm.om.point(TriMesh::VertexHandle(b))).norm() <= rk) continue;
+    for (auto e : outm.om().edges()) {
+      auto h = outm.om().halfedge_handle(e, 0);
+      int a = outm.om().from_vertex_handle(h).idx(), b = outm.om().to_vertex_handle(h).idx();
+      if ((outm.om().point(TriMesh::VertexHandle(a)) - outm.om().point(TriMesh::VertexHandle(b))).norm() <= rk) continue;
       ++longEdges;
       EXPECT_TRUE(untouched.count({std::min(a, b), std::max(a, b)})) << "lod" << k << ": edge " << a << "-" << b << " longer than r_k";
     }
@@ -423,7 +423,7 @@ TEST_F(ChainOutputs, TotalOcclusionIsRoughlyConservedAcrossLevels) {
     for (auto& [c, p] : pocc) occ += p * r(k) * r(k);
     auto vox = run_->out<Mesh>(lod(k, "vox_geo"), "mesh");
     double area = 0;
-    for (auto f : vox->om.faces()) area += vox->faceArea(f) * vox->om.property(vox->coverage, f);
+    for (auto f : vox->om().faces()) area += vox->faceArea(f) * vox->coverage[f];
     ASSERT_GT(area, 0);
     ratio.push_back(occ / (0.5 * area));
     std::printf("lod%d: sum Pocc r^2 = %.4f, A/2 = %.4f, ratio %.3f, voxels %zu\n", k, occ, 0.5 * area, ratio.back(),
@@ -468,24 +468,24 @@ TEST_F(ChainOutputs, ManifestTransitionDataMatchesTheMeshes) {
       EXPECT_EQ(role[parents[f]], 0) << "face used twice";
       role[parents[f]] = 1;
       std::multiset<int> child, mapped;
-      for (auto v : cur->om.fv_range(TriMesh::FaceHandle(int(f)))) child.insert(v.idx());
-      for (auto v : prev->om.fv_range(TriMesh::FaceHandle(parents[f]))) mapped.insert(vmap[v.idx()]);
+      for (auto v : cur->om().fv_range(TriMesh::FaceHandle(int(f)))) child.insert(v.idx());
+      for (auto v : prev->om().fv_range(TriMesh::FaceHandle(parents[f]))) mapped.insert(vmap[v.idx()]);
       ASSERT_EQ(child, mapped) << "lod" << k << " face " << f;
       // The child descends from its parent: same input face.
-      EXPECT_EQ(cur->om.property(cur->source, TriMesh::FaceHandle(int(f))), prev->om.property(prev->source, TriMesh::FaceHandle(parents[f])));
+      EXPECT_EQ(cur->source[TriMesh::FaceHandle(int(f))], prev->source[TriMesh::FaceHandle(parents[f])]);
     }
     for (size_t i = 0; i < fade.size(); ++i) {
       EXPECT_EQ(role[fade[i]], 0) << "a fading face is also a parent";
       role[fade[i]] = 2;
-      EXPECT_EQ(fadeSrc[i], prev->om.property(prev->source, TriMesh::FaceHandle(fade[i])));
+      EXPECT_EQ(fadeSrc[i], prev->source[TriMesh::FaceHandle(fade[i])]);
     }
     // A vertex mapped to -1 belongs to fading faces only (no parent face uses it); every vertex of LoD k is the
     // image of some previous-LoD vertex.
     std::vector<char> usedByParent(prev->vertexCount(), 0), usedByFade(prev->vertexCount(), 0), image(cur->vertexCount(), 0);
     for (int p : parents)
-      for (auto v : prev->om.fv_range(TriMesh::FaceHandle(p))) usedByParent[v.idx()] = 1;
+      for (auto v : prev->om().fv_range(TriMesh::FaceHandle(p))) usedByParent[v.idx()] = 1;
     for (int f : fade)
-      for (auto v : prev->om.fv_range(TriMesh::FaceHandle(f))) usedByFade[v.idx()] = 1;
+      for (auto v : prev->om().fv_range(TriMesh::FaceHandle(f))) usedByFade[v.idx()] = 1;
     size_t minusOne = 0;
     for (size_t v = 0; v < vmap.size(); ++v) {
       if (vmap[v] >= 0) {
@@ -564,7 +564,7 @@ TEST_F(ChainOutputs, ObjMatchesTheLodMesh) {
       if (tag == "v") {
         double x, y, z;
         ls >> x >> y >> z;
-        auto p = cur->om.point(TriMesh::VertexHandle(int(v++)));
+        auto p = cur->om().point(TriMesh::VertexHandle(int(v++)));
         EXPECT_NEAR(x, p[0], 1e-6 * (1 + std::abs(p[0])));
         EXPECT_NEAR(z, p[2], 1e-6 * (1 + std::abs(p[2])));
       } else if (tag == "f") {
@@ -574,12 +574,12 @@ TEST_F(ChainOutputs, ObjMatchesTheLodMesh) {
           a.push_back(std::stoi(tok.substr(0, tok.find('/'))));
           withVt = withVt || tok.find('/') != std::string::npos;
         }
-        const int32_t mi = cur->om.property(cur->material, TriMesh::FaceHandle(int(f)));
+        const int32_t mi = cur->material[TriMesh::FaceHandle(int(f))];
         const bool cutout = mi >= 0 && size_t(mi) < cur->materials.size() && !cur->materials[size_t(mi)].alphaMap.path.empty();
         EXPECT_EQ(withVt, cutout) << "face " << f << ": UVs exactly on the alpha-mapped faces";
         cutouts += cutout;
         std::vector<int> b;
-        for (auto vh : cur->om.fv_range(TriMesh::FaceHandle(int(f)))) b.push_back(vh.idx() + 1);
+        for (auto vh : cur->om().fv_range(TriMesh::FaceHandle(int(f)))) b.push_back(vh.idx() + 1);
         EXPECT_EQ(a, b);
         ++f;
       } else if (tag == "usemtl") {

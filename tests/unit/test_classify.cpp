@@ -600,12 +600,12 @@ TEST(ClassifyMacro, BadInput) {
   EXPECT_THROW(classifyMacroSurfaces(m, std::nan(""), gIntr), ParamError);
   EXPECT_THROW(classifyMacroSurfaces(m, std::numeric_limits<double>::infinity(), gIntr), ParamError);
   Mesh bad = toMesh(icosphere(1.0, 1));
-  bad.om.point(TriMesh::VertexHandle(3))[1] = std::nan("");
+  bad.editOm().point(TriMesh::VertexHandle(3))[1] = std::nan("");
   EXPECT_THROW(classifyMacroSurfaces(bad, 1.0, gIntr), InputError);
   // Deleted faces are ignored.
   Mesh del = toMesh(icosphere(10.0, 3));
-  del.om.request_face_status();
-  del.om.delete_face(TriMesh::FaceHandle(0), false);
+  del.editOm().request_face_status();
+  del.editOm().delete_face(TriMesh::FaceHandle(0), false);
   auto d = classifyMacroSurfaces(del, 1.0, gIntr);
   EXPECT_EQ(d.components[0], -1);
   EXPECT_EQ(d.macro[0], 0);

@@ -35,11 +35,11 @@ void runAsset(const std::string& name) {
   std::vector<OpenMesh::Vec3d> bary(m.faceCount());
   std::vector<char> slab(m.faceCount(), 0);
   int lowest = -1;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     OpenMesh::Vec3d g(0, 0, 0);
-    for (auto v : m.om.fv_range(f)) g += m.om.point(v) / 3.0;
+    for (auto v : m.om().fv_range(f)) g += m.om().point(v) / 3.0;
     bary[f.idx()] = g;
-    int mi = m.om.property(m.material, f);
+    int mi = m.material[f];
     if (mi >= 0 && m.materials[mi].name == "bark" && g[1] < lo[1] + 0.08 * (hi[1] - lo[1])) {
       slab[f.idx()] = 1;
       if (lowest < 0 || g[1] < bary[lowest][1]) lowest = f.idx();
@@ -53,7 +53,7 @@ void runAsset(const std::string& name) {
       int f = stack.back();
       stack.pop_back();
       trunk.push_back(f);
-      for (auto g : m.om.ff_range(TriMesh::FaceHandle(f)))
+      for (auto g : m.om().ff_range(TriMesh::FaceHandle(f)))
         if (slab[g.idx()] == 1) {
           slab[g.idx()] = 2;
           stack.push_back(g.idx());
@@ -81,8 +81,8 @@ void runAsset(const std::string& name) {
     ClassifyResult res = classifyMacroSurfaces(m, r, intr);
     EXPECT_TRUE(classifyMacroSurfaces(*loaded, r, intr).macro == res.macro) << name << " r " << r << ": cache-loaded copy";
     size_t nl = 0, ml = 0, nb = 0, mb = 0, mt = 0;
-    for (auto f : m.om.faces()) {
-      int mi = m.om.property(m.material, f);
+    for (auto f : m.om().faces()) {
+      int mi = m.material[f];
       const std::string mat = mi >= 0 ? m.materials[mi].name : "";
       if (mat == "leaves") nl++, ml += res.macro[f.idx()];
       if (mat == "bark") nb++, mb += res.macro[f.idx()];

@@ -19,7 +19,7 @@ TEST(ClassifyExport, PlyColoursMatchFlagsAndPngIsValid) {
   auto res = classify::classifyMacroSurfaces(m, 1.0, intr);
   ASSERT_GT(res.macroFaces, 0u);
   ASSERT_LT(res.macroFaces, m.faceCount());
-  for (size_t f = 0; f < m.faceCount(); ++f) m.om.property(m.macro, TriMesh::FaceHandle(int(f))) = res.macro[f];
+  for (size_t f = 0; f < m.faceCount(); ++f) m.macro[TriMesh::FaceHandle(int(f))] = res.macro[f];
   FileSet fs = classificationFiles(m, "out/cls", 64);
   ASSERT_EQ(fs.files.size(), 2u);
   EXPECT_EQ(fs.files[0].path, "out/cls.ply");

@@ -49,7 +49,7 @@ TEST(ClassifyNode, OutputsMatchTheAlgorithm) {
   s.append(cylinder(0.1, 5.0, 6, 30));
   auto mesh = std::make_shared<Mesh>(toMesh(s));
   // Distinct attributes that must pass through untouched.
-  for (auto f : mesh->om.faces()) mesh->om.property(mesh->albedo, f) = {0.1f * float(f.idx() % 7), 0.5f, 0.25f};
+  for (auto f : mesh->om().faces()) mesh->albedo[f] = {0.1f * float(f.idx() % 7), 0.5f, 0.25f};
   FakeContext ctx;
   ctx.p = {{"resolution", 1.0}};
   ctx.in["mesh"] = Value{ValueTypeRegistry::instance().find(typeid(Mesh)), mesh};
@@ -58,9 +58,9 @@ TEST(ClassifyNode, OutputsMatchTheAlgorithm) {
   auto ref = classify::classifyMacroSurfaces(*mesh, 1.0, intr);
   auto out = ctx.out.at("mesh").as<Mesh>();
   ASSERT_EQ(out->faceCount(), mesh->faceCount());
-  for (auto f : out->om.faces()) {
-    EXPECT_EQ(out->om.property(out->macro, f), ref.macro[f.idx()]);
-    EXPECT_EQ(out->om.property(out->albedo, f), mesh->om.property(mesh->albedo, f));
+  for (auto f : out->om().faces()) {
+    EXPECT_EQ(out->macro[f], ref.macro[f.idx()]);
+    EXPECT_EQ(out->albedo[f], mesh->albedo[f]);
   }
   auto flags = ctx.out.at("flags").as<FaceData>();
   auto comps = ctx.out.at("components").as<FaceData>();

@@ -34,7 +34,7 @@ inline Mesh toMesh(const Tris& s) {
   Mesh m;
   std::vector<VH> vh;
   vh.reserve(s.p.size());
-  for (auto& q : s.p) vh.push_back(m.om.add_vertex(q));
+  for (auto& q : s.p) vh.push_back(m.editOm().add_vertex(q));
   for (auto& f : s.t) m.addTriangle(vh[f[0]], vh[f[1]], vh[f[2]]);
   return m;
 }

@@ -38,12 +38,12 @@ Mesh quad(const std::string& tex) {
   Mesh m;
   TriMesh::VertexHandle v[4];
   const Vec3d P[4] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
-  for (int i = 0; i < 4; ++i) v[i] = m.om.add_vertex(P[i]);
+  for (int i = 0; i < 4; ++i) v[i] = m.editOm().add_vertex(P[i]);
   for (auto f : {m.addTriangle(v[0], v[1], v[2]), m.addTriangle(v[0], v[2], v[3])}) {
-    m.om.property(m.material, f) = 0;
-    for (auto h : m.om.fh_range(f)) {
-      auto p = m.om.point(m.om.to_vertex_handle(h));
-      m.om.set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+    m.material[f] = 0;
+    for (auto h : m.om().fh_range(f)) {
+      auto p = m.om().point(m.om().to_vertex_handle(h));
+      m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
     }
   }
   Material mat;
@@ -63,7 +63,7 @@ float ocioConvert(const color::ColorConfig& cfg, const char* from, float v) {
 
 float meanAlbedo(const bake::BakeResult& r) {
   double s = 0;
-  for (auto f : r.mesh.om.faces()) s += r.mesh.om.property(r.mesh.albedo, f)[1];
+  for (auto f : r.mesh.om().faces()) s += r.mesh.albedo[f][1];
   return float(s / r.mesh.faceCount());
 }
 }  // namespace

@@ -47,16 +47,16 @@ TEST(Data, VolumeBytesAreDeterministicAndLoadable) {
 TEST(Data, MeshRoundTripKeepsCornersAndAttributes) {
   Mesh m;
   std::vector<TriMesh::VertexHandle> v;
-  for (int i = 0; i < 5; ++i) v.push_back(m.om.add_vertex({double(i % 3), double(i / 3), 0.1 * i}));
+  for (int i = 0; i < 5; ++i) v.push_back(m.editOm().add_vertex({double(i % 3), double(i / 3), 0.1 * i}));
   auto f0 = m.addTriangle(v[0], v[1], v[3]);
   auto f1 = m.addTriangle(v[1], v[4], v[3]);
   auto f2 = m.addTriangle(v[1], v[2], v[4]);
   int k = 0;
   for (auto f : {f0, f1, f2}) {
-    for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, {float(k++) * 0.1f, float(f.idx())});
-    m.om.property(m.albedo, f) = {0.1f * f.idx(), 0.2f, 0.3f};
-    m.om.property(m.macro, f) = uint8_t(f.idx() % 2);
-    m.om.property(m.source, f) = 100 + f.idx();
+    for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, {float(k++) * 0.1f, float(f.idx())});
+    m.albedo[f] = {0.1f * f.idx(), 0.2f, 0.3f};
+    m.macro[f] = uint8_t(f.idx() % 2);
+    m.source[f] = 100 + f.idx();
   }
   m.materials.push_back(Material{});
   m.materials[0].name = "bark";
@@ -66,19 +66,19 @@ TEST(Data, MeshRoundTripKeepsCornersAndAttributes) {
   ByteReader r(w.bytes());
   auto back = deserializeMesh(r);
   ASSERT_EQ(back->faceCount(), 3u);
-  for (auto f : back->om.faces()) {
-    auto fo = m.om.face_handle(f.idx());
-    auto ho = m.om.halfedge_handle(fo);
-    auto hb = back->om.halfedge_handle(f);
+  for (auto f : back->om().faces()) {
+    auto fo = m.om().face_handle(f.idx());
+    auto ho = m.om().halfedge_handle(fo);
+    auto hb = back->om().halfedge_handle(f);
     for (int c = 0; c < 3; ++c) {
-      EXPECT_EQ(m.om.to_vertex_handle(ho).idx(), back->om.to_vertex_handle(hb).idx());
-      EXPECT_EQ(m.om.texcoord2D(ho), back->om.texcoord2D(hb));
-      ho = m.om.next_halfedge_handle(ho);
-      hb = back->om.next_halfedge_handle(hb);
+      EXPECT_EQ(m.om().to_vertex_handle(ho).idx(), back->om().to_vertex_handle(hb).idx());
+      EXPECT_EQ(m.om().texcoord2D(ho), back->om().texcoord2D(hb));
+      ho = m.om().next_halfedge_handle(ho);
+      hb = back->om().next_halfedge_handle(hb);
     }
-    EXPECT_EQ(back->om.property(back->albedo, f), m.om.property(m.albedo, fo));
-    EXPECT_EQ(back->om.property(back->macro, f), m.om.property(m.macro, fo));
-    EXPECT_EQ(back->om.property(back->source, f), m.om.property(m.source, fo));
+    EXPECT_EQ(back->albedo[f], m.albedo[fo]);
+    EXPECT_EQ(back->macro[f], m.macro[fo]);
+    EXPECT_EQ(back->source[f], m.source[fo]);
   }
   EXPECT_EQ(back->materials, m.materials);
   EXPECT_EQ(back->colorSpace, "ACEScg");
@@ -89,27 +89,152 @@ TEST(Data, MeshRoundTripKeepsCornersAndAttributes) {
   }
 }
 
+// A small mesh with distinct positions, corner UVs and attributes (5 vertices, 3 faces).
+Mesh smallMesh() {
+  Mesh m;
+  std::vector<TriMesh::VertexHandle> v;
+  for (int i = 0; i < 5; ++i) v.push_back(m.editOm().add_vertex({double(i % 3), double(i / 3), 0.1 * i}));
+  m.addTriangle(v[0], v[1], v[3]);
+  m.addTriangle(v[1], v[4], v[3]);
+  m.addTriangle(v[1], v[2], v[4]);
+  int k = 0;
+  for (auto f : m.om().faces()) {
+    for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, {float(k++) * 0.1f, float(f.idx())});
+    m.albedo[f] = {0.1f * f.idx(), 0.2f, 0.3f};
+  }
+  return m;
+}
+
+// TopologyHashes by their definition (mesh.hpp), written out with the Hasher: the oracle.
+TopologyHashes hashesByDefinition(const TriMesh& om) {
+  Hasher g, u;
+  g.add(uint64_t(om.n_vertices()));
+  for (auto vh : om.vertices()) g.addRaw(om.point(vh).data(), 3 * sizeof(double));
+  g.add(uint64_t(om.n_faces()));
+  u.add(uint64_t(om.n_faces()));
+  for (auto f : om.faces()) {
+    auto h = om.halfedge_handle(f);
+    for (int k = 0; k < 3; ++k, h = om.next_halfedge_handle(h)) {
+      const uint32_t to = uint32_t(om.to_vertex_handle(h).idx());
+      g.addRaw(&to, 4);
+      u.addRaw(om.texcoord2D(h).data(), 2 * sizeof(float));
+    }
+  }
+  return {g.digest(), u.digest()};
+}
+
+// Copy-on-write topology: a copy shares it, editOm() unshares it, the attribute columns are per Mesh.
+TEST(Data, MeshCopySharesTopologyUntilEdited) {
+  Mesh a = smallMesh();
+  Mesh b = a;
+  EXPECT_TRUE(b.sharesTopologyWith(a));
+  b.albedo[TriMesh::FaceHandle(0)] = {1.f, 0.f, 0.f};  // attributes: no unsharing, no effect on a
+  EXPECT_TRUE(b.sharesTopologyWith(a));
+  EXPECT_EQ(a.albedo[TriMesh::FaceHandle(0)], (Rgb{0.f, 0.2f, 0.3f}));
+  const auto v0 = TriMesh::VertexHandle(0);
+  const auto before = a.om().point(v0);
+  b.editOm().set_point(v0, {7, 8, 9});
+  EXPECT_FALSE(b.sharesTopologyWith(a));
+  EXPECT_EQ(a.om().point(v0), before);
+  EXPECT_EQ(b.om().point(v0), OpenMesh::Vec3d(7, 8, 9));
+  // A unique topology is edited in place (no copy).
+  const TriMesh* where = &b.om();
+  b.editOm().set_point(v0, {1, 2, 3});
+  EXPECT_EQ(&b.om(), where);
+  // Columns are copy-on-write too: a copy shares them until written.
+  Mesh d = a;
+  EXPECT_TRUE(d.albedo.sharesWith(a.albedo));
+  d.albedo[TriMesh::FaceHandle(1)] = {0.5f, 0.5f, 0.5f};
+  EXPECT_FALSE(d.albedo.sharesWith(a.albedo));
+  EXPECT_TRUE(d.sggx.sharesWith(a.sggx));
+  EXPECT_EQ(a.albedo[TriMesh::FaceHandle(1)], (Rgb{0.1f, 0.2f, 0.3f}));
+  const Mesh& cd = d;
+  (void)cd.sggx[size_t(0)];  // const reads never unshare
+  EXPECT_TRUE(d.sggx.sharesWith(a.sggx));
+  // A moved-from mesh stays a valid (equal) mesh; assignment shares.
+  Mesh c = std::move(b);
+  EXPECT_EQ(c.om().point(v0), OpenMesh::Vec3d(1, 2, 3));
+  EXPECT_EQ(b.faceCount(), 3u);
+  a = c;
+  EXPECT_TRUE(a.sharesTopologyWith(c));
+  a.shareTopology(b);
+  EXPECT_TRUE(a.sharesTopologyWith(b));
+}
+
+// The memoized hashes equal the definition, follow edits (editOm drops them) and come out of deserializeMesh
+// equal to a recomputation; geometry and UVs are hashed apart.
+TEST(Data, MeshTopologyHashesMemoizedAndCorrect) {
+  Mesh m = smallMesh();
+  const TopologyHashes h0 = m.topologyHashes();
+  EXPECT_EQ(h0, hashesByDefinition(m.om()));
+  EXPECT_EQ(m.topologyHashes(), h0);  // memoized value
+  Mesh shared = m;
+  EXPECT_EQ(shared.topologyHashes(), h0);
+  // A UV edit changes the uv hash only; a position edit the geometry hash only.
+  Mesh uvEdit = m;
+  uvEdit.editOm().set_texcoord2D(TriMesh::HalfedgeHandle(0), {0.5f, 0.25f});
+  EXPECT_EQ(uvEdit.topologyHashes(), hashesByDefinition(uvEdit.om()));
+  EXPECT_EQ(uvEdit.topologyHashes().geometry, h0.geometry);
+  EXPECT_NE(uvEdit.topologyHashes().uv, h0.uv);
+  Mesh moved = m;
+  moved.editOm().set_point(TriMesh::VertexHandle(4), {0, 0, 1});
+  EXPECT_NE(moved.topologyHashes().geometry, h0.geometry);
+  EXPECT_EQ(moved.topologyHashes().uv, h0.uv);
+  // In place: hash, then edit the unique topology: the memo is dropped, not stale.
+  (void)moved.topologyHashes();
+  moved.editOm().set_point(TriMesh::VertexHandle(4), {0, 0, 2});
+  EXPECT_EQ(moved.topologyHashes(), hashesByDefinition(moved.om()));
+  // Attributes are not part of the topology hashes.
+  Mesh attrs = m;
+  attrs.albedo[TriMesh::FaceHandle(1)] = {0.f, 0.f, 0.f};
+  EXPECT_EQ(attrs.topologyHashes(), h0);
+  // deserializeMesh computes them from the stream (re-added faces: other edge numbering, same corners).
+  for (const Mesh* src : {&m, &uvEdit, &moved}) {
+    ByteWriter w;
+    serializeMesh(*src, w);
+    ByteReader r(w.bytes());
+    auto back = deserializeMesh(r);
+    EXPECT_EQ(back->topologyHashes(), src->topologyHashes());
+    EXPECT_EQ(back->topologyHashes(), hashesByDefinition(back->om()));
+  }
+  // Attribute columns out of step with the faces are refused by serialization, not written.
+  Mesh broken = m;
+  broken.coverage.values().pop_back();
+  EXPECT_FALSE(broken.attributesConsistent());
+  ByteWriter w;
+  EXPECT_THROW(serializeMesh(broken, w), std::logic_error);
+  // resizeAttributes gives faces added through editOm() the default attributes (source = own index).
+  Mesh grown = m;
+  grown.editOm().add_face(TriMesh::VertexHandle(0), TriMesh::VertexHandle(3), TriMesh::VertexHandle(4));
+  EXPECT_FALSE(grown.attributesConsistent());
+  grown.resizeAttributes();
+  ASSERT_TRUE(grown.attributesConsistent());
+  EXPECT_EQ(grown.source[size_t(3)], 3);
+  EXPECT_EQ(grown.coverage[size_t(3)], 1.f);
+  EXPECT_EQ(grown.albedo[size_t(0)], m.albedo[size_t(0)]);
+}
+
 // The Mesh value's bytes follow the documented layout exactly (cache entries written by older builds
 // stay readable, and cache keys stay stable): an independent field-by-field writer of the format is the
 // oracle. Every field gets a distinct value, so a field written out of place or twice changes the bytes.
 TEST(Data, MeshBytesFollowTheFieldByFieldLayout) {
   Mesh m;
   std::vector<TriMesh::VertexHandle> v;
-  for (int i = 0; i < 6; ++i) v.push_back(m.om.add_vertex({0.5 * i, double(i % 2) - 0.25 * i, 1.0 / (i + 1)}));
+  for (int i = 0; i < 6; ++i) v.push_back(m.editOm().add_vertex({0.5 * i, double(i % 2) - 0.25 * i, 1.0 / (i + 1)}));
   m.addTriangle(v[0], v[1], v[2]);
   m.addTriangle(v[2], v[1], v[3]);
   m.addTriangle(v[3], v[4], v[5]);
   int k = 0;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const int i = f.idx();
-    for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, {0.125f * float(k), -0.5f * float(k++)});
-    m.om.property(m.albedo, f) = {0.1f + i, 0.2f + i, 0.3f + i};
-    m.om.property(m.specular, f) = {0.01f * i, 0.02f, 0.03f};
-    m.om.property(m.sggx, f) = {1.f + i, 2.f, 3.f, 0.4f, -0.5f, 0.6f * i};
-    m.om.property(m.coverage, f) = 0.25f * float(i + 1);
-    m.om.property(m.material, f) = i - 1;
-    m.om.property(m.macro, f) = uint8_t(i % 2);
-    m.om.property(m.source, f) = 1000 + 7 * i;
+    for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, {0.125f * float(k), -0.5f * float(k++)});
+    m.albedo[f] = {0.1f + i, 0.2f + i, 0.3f + i};
+    m.specular[f] = {0.01f * i, 0.02f, 0.03f};
+    m.sggx[f] = {1.f + i, 2.f, 3.f, 0.4f, -0.5f, 0.6f * i};
+    m.coverage[f] = 0.25f * float(i + 1);
+    m.material[f] = i - 1;
+    m.macro[f] = uint8_t(i % 2);
+    m.source[f] = 1000 + 7 * i;
   }
   m.materials.resize(2);
   m.materials[0].name = "bark";
@@ -139,25 +264,25 @@ TEST(Data, MeshBytesFollowTheFieldByFieldLayout) {
     }
     e.str(mt.location);
   }
-  e.u64(m.om.n_vertices());
-  for (auto vh : m.om.vertices())
-    for (int c = 0; c < 3; ++c) e.f64(m.om.point(vh)[c]);
-  e.u64(m.om.n_faces());
-  for (auto f : m.om.faces()) {
-    auto h = m.om.halfedge_handle(f);
+  e.u64(m.om().n_vertices());
+  for (auto vh : m.om().vertices())
+    for (int c = 0; c < 3; ++c) e.f64(m.om().point(vh)[c]);
+  e.u64(m.om().n_faces());
+  for (auto f : m.om().faces()) {
+    auto h = m.om().halfedge_handle(f);
     for (int c = 0; c < 3; ++c) {
-      e.u32(uint32_t(m.om.to_vertex_handle(h).idx()));
-      e.f32(m.om.texcoord2D(h)[0]);
-      e.f32(m.om.texcoord2D(h)[1]);
-      h = m.om.next_halfedge_handle(h);
+      e.u32(uint32_t(m.om().to_vertex_handle(h).idx()));
+      e.f32(m.om().texcoord2D(h)[0]);
+      e.f32(m.om().texcoord2D(h)[1]);
+      h = m.om().next_halfedge_handle(h);
     }
-    for (float x : m.om.property(m.albedo, f)) e.f32(x);
-    for (float x : m.om.property(m.specular, f)) e.f32(x);
-    for (float x : m.om.property(m.sggx, f)) e.f32(x);
-    e.f32(m.om.property(m.coverage, f));
-    e.pod(int32_t(m.om.property(m.material, f)));
-    e.u8(m.om.property(m.macro, f));
-    e.pod(int32_t(m.om.property(m.source, f)));
+    for (float x : m.albedo[f]) e.f32(x);
+    for (float x : m.specular[f]) e.f32(x);
+    for (float x : m.sggx[f]) e.f32(x);
+    e.f32(m.coverage[f]);
+    e.pod(int32_t(m.material[f]));
+    e.u8(m.macro[f]);
+    e.pod(int32_t(m.source[f]));
   }
   ByteWriter w;
   serializeMesh(m, w);

@@ -24,11 +24,11 @@ namespace {
 Mesh meshOf(const std::vector<OpenMesh::Vec3d>& pts, const std::vector<std::array<int, 3>>& tris) {
   Mesh m;
   std::vector<TriMesh::VertexHandle> vh;
-  for (auto& p : pts) vh.push_back(m.om.add_vertex(p));
+  for (auto& p : pts) vh.push_back(m.editOm().add_vertex(p));
   for (size_t i = 0; i < tris.size(); ++i) {
     auto f = m.addTriangle(vh[tris[i][0]], vh[tris[i][1]], vh[tris[i][2]]);
     EXPECT_TRUE(f.is_valid());
-    m.om.property(m.source, f) = int32_t(i);
+    m.source[f] = int32_t(i);
   }
   return m;
 }
@@ -53,17 +53,17 @@ Mesh bumpyGrid(int n) {
 
 OpenMesh::Vec3d centroid(const Mesh& m, TriMesh::FaceHandle f) {
   OpenMesh::Vec3d c(0, 0, 0);
-  for (auto v : m.om.fv_range(f)) c += m.om.point(v);
+  for (auto v : m.om().fv_range(f)) c += m.om().point(v);
   return c / 3.0;
 }
 
 // Left half red with coverage 1, right half blue with coverage 0.25 (by face centroid).
 void paintHalves(Mesh& m) {
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     bool left = centroid(m, f)[0] < 0;
-    m.om.property(m.albedo, f) = left ? Rgb{0.9f, 0.1f, 0.1f} : Rgb{0.1f, 0.1f, 0.9f};
-    m.om.property(m.coverage, f) = left ? 1.f : 0.25f;
-    m.om.property(m.sggx, f) = left ? Sggx{1, 0, 0, 0, 0, 0} : Sggx{0, 1, 0, 0, 0, 0};
+    m.albedo[f] = left ? Rgb{0.9f, 0.1f, 0.1f} : Rgb{0.1f, 0.1f, 0.9f};
+    m.coverage[f] = left ? 1.f : 0.25f;
+    m.sggx[f] = left ? Sggx{1, 0, 0, 0, 0, 0} : Sggx{0, 1, 0, 0, 0, 0};
   }
 }
 
@@ -111,9 +111,9 @@ TEST(MeshoptBaseline, FitsTheByteBudgetWithinASmallFactor) {
       EXPECT_EQ(r.trianglesIn, in.faceCount());
       // Every output vertex is an input vertex (meshoptimizer never moves vertices).
       std::set<std::array<double, 3>> inPts;
-      for (auto v : in.om.vertices()) inPts.insert({in.om.point(v)[0], in.om.point(v)[1], in.om.point(v)[2]});
-      for (auto v : r.mesh.om.vertices())
-        ASSERT_TRUE(inPts.count({r.mesh.om.point(v)[0], r.mesh.om.point(v)[1], r.mesh.om.point(v)[2]}));
+      for (auto v : in.om().vertices()) inPts.insert({in.om().point(v)[0], in.om().point(v)[1], in.om().point(v)[2]});
+      for (auto v : r.mesh.om().vertices())
+        ASSERT_TRUE(inPts.count({r.mesh.om().point(v)[0], r.mesh.om().point(v)[1], r.mesh.om().point(v)[2]}));
     }
 }
 
@@ -126,9 +126,9 @@ TEST(MeshoptBaseline, BudgetAboveTheInputKeepsTheInput) {
   EXPECT_TRUE(r.budgetMet);
   EXPECT_EQ(r.bytes, full);
   ASSERT_EQ(r.mesh.faceCount(), in.faceCount());
-  for (auto f : r.mesh.om.faces()) {  // same faces, each its own source
-    EXPECT_EQ(r.mesh.om.property(r.mesh.source, f), f.idx());
-    EXPECT_EQ(r.mesh.om.property(r.mesh.albedo, f), in.om.property(in.albedo, TriMesh::FaceHandle(f.idx())));
+  for (auto f : r.mesh.om().faces()) {  // same faces, each its own source
+    EXPECT_EQ(r.mesh.source[f], f.idx());
+    EXPECT_EQ(r.mesh.albedo[f], in.albedo[TriMesh::FaceHandle(f.idx())]);
   }
 }
 
@@ -143,23 +143,23 @@ TEST(MeshoptBaseline, OutputFacesCarryTheAttributesOfAnIncidentSourceFace) {
     const Mesh& o = r.mesh;
     ASSERT_GT(o.faceCount(), 20u);
     double leftArea = 0, leftRed = 0, rightArea = 0, rightBlue = 0;
-    for (auto f : o.om.faces()) {
-      const int s = o.om.property(o.source, f);
+    for (auto f : o.om().faces()) {
+      const int s = o.source[f];
       ASSERT_GE(s, 0);
       ASSERT_LT(size_t(s), in.faceCount());
       TriMesh::FaceHandle sf(s);
       // Exactly the source face's attributes (the source ids of the test mesh are the face indices).
-      EXPECT_EQ(o.om.property(o.albedo, f), in.om.property(in.albedo, sf));
-      EXPECT_EQ(o.om.property(o.coverage, f), in.om.property(in.coverage, sf));
-      EXPECT_EQ(o.om.property(o.sggx, f), in.om.property(in.sggx, sf));
+      EXPECT_EQ(o.albedo[f], in.albedo[sf]);
+      EXPECT_EQ(o.coverage[f], in.coverage[sf]);
+      EXPECT_EQ(o.sggx[f], in.sggx[sf]);
       // The source face touches one of the output face's vertices.
       bool touches = false;
-      for (auto ov : o.om.fv_range(f))
-        for (auto iv : in.om.fv_range(sf)) touches |= (o.om.point(ov) == in.om.point(iv));
+      for (auto ov : o.om().fv_range(f))
+        for (auto iv : in.om().fv_range(sf)) touches |= (o.om().point(ov) == in.om().point(iv));
       EXPECT_TRUE(touches);
       // Colour halves: faces clearly inside a half keep that half's colour.
       const double x = centroid(o, f)[0], a = o.faceArea(f);
-      const bool red = o.om.property(o.albedo, f)[0] > 0.5f;
+      const bool red = o.albedo[f][0] > 0.5f;
       if (x < -0.15) leftArea += a, leftRed += red ? a : 0;
       if (x > 0.15) rightArea += a, rightBlue += red ? 0 : a;
     }
@@ -185,12 +185,12 @@ TEST(MeshoptBaseline, SloppyReachesBudgetsSimplifyCannotOnDisjointQuads) {
   EXPECT_LE(simp.relativeError, 0.01f);
   // Which leaf (quad) each input position belongs to, to see whether an output triangle joins two leaves.
   std::map<std::array<double, 3>, int> leafOf;
-  for (auto v : in.om.vertices()) leafOf[{in.om.point(v)[0], in.om.point(v)[1], in.om.point(v)[2]}] = v.idx() / 4;
+  for (auto v : in.om().vertices()) leafOf[{in.om().point(v)[0], in.om().point(v)[1], in.om().point(v)[2]}] = v.idx() / 4;
   auto joiningTriangles = [&](const Mesh& o) {
     size_t n = 0;
-    for (auto f : o.om.faces()) {
+    for (auto f : o.om().faces()) {
       std::set<int> l;
-      for (auto v : o.om.fv_range(f)) l.insert(leafOf.at({o.om.point(v)[0], o.om.point(v)[1], o.om.point(v)[2]}));
+      for (auto v : o.om().fv_range(f)) l.insert(leafOf.at({o.om().point(v)[0], o.om().point(v)[1], o.om().point(v)[2]}));
       n += l.size() > 1;
     }
     return n;

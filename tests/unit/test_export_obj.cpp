@@ -34,21 +34,21 @@ Mesh twoCards(const std::string& alphaPath) {
   m.materials = {leaf, bark};
   std::vector<TriMesh::VertexHandle> v;
   for (int q = 0; q < 2; ++q)
-    for (int i = 0; i < 4; ++i) v.push_back(m.om.add_vertex({double(i & 1) + 3.0 * q, double(i >> 1), 0.25 * q}));
-  v.push_back(m.om.add_vertex({7, 0, 0}));
-  v.push_back(m.om.add_vertex({8, 0, 0}));
-  v.push_back(m.om.add_vertex({7, 1, 0}));
+    for (int i = 0; i < 4; ++i) v.push_back(m.editOm().add_vertex({double(i & 1) + 3.0 * q, double(i >> 1), 0.25 * q}));
+  v.push_back(m.editOm().add_vertex({7, 0, 0}));
+  v.push_back(m.editOm().add_vertex({8, 0, 0}));
+  v.push_back(m.editOm().add_vertex({7, 1, 0}));
   const int tris[5][3] = {{0, 1, 3}, {0, 3, 2}, {4, 5, 7}, {4, 7, 6}, {8, 9, 10}};
   const float cov[5] = {0.3f, 0.6f, 0.25f, 0.75f, 0.5f};
   for (int t = 0; t < 5; ++t) {
     auto f = m.addTriangle(v[size_t(tris[t][0])], v[size_t(tris[t][1])], v[size_t(tris[t][2])]);
     EXPECT_TRUE(f.is_valid());
-    m.om.property(m.material, f) = t < 2 ? 0 : t < 4 ? 1 : -1;
-    m.om.property(m.coverage, f) = cov[t];
-    m.om.property(m.albedo, f) = {0.2f, 0.4f, 0.1f};  // one albedo bucket: groups split by material only
+    m.material[f] = t < 2 ? 0 : t < 4 ? 1 : -1;
+    m.coverage[f] = cov[t];
+    m.albedo[f] = {0.2f, 0.4f, 0.1f};  // one albedo bucket: groups split by material only
     int k = 0;
-    for (auto h : m.om.fh_range(f)) {
-      m.om.set_texcoord2D(h, OpenMesh::Vec2f(0.125f * float(t) + 0.01f * float(k), 0.5f - 0.1f * float(k)));
+    for (auto h : m.om().fh_range(f)) {
+      m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(0.125f * float(t) + 0.01f * float(k), 0.5f - 0.1f * float(k)));
       ++k;
     }
   }
@@ -82,21 +82,21 @@ TEST(ExportObj, CutoutFacesKeepUvsAndAlphaMapThroughAReRead) {
   io::MeshSoup s = io::readObj((outDir / "lod0.obj").string(), intr);
   ASSERT_EQ(s.trianglesRead(), m.faceCount());
   ASSERT_EQ(s.positions.size(), m.vertexCount());
-  for (size_t i = 0; i < s.positions.size(); ++i) EXPECT_EQ(s.positions[i], m.om.point(TriMesh::VertexHandle(int(i))));
+  for (size_t i = 0; i < s.positions.size(); ++i) EXPECT_EQ(s.positions[i], m.om().point(TriMesh::VertexHandle(int(i))));
   std::set<int32_t> cutoutMats;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const size_t t = size_t(f.idx());
     const int32_t mi = s.triMaterial[t];
     ASSERT_GE(mi, 0);
     ASSERT_LT(size_t(mi), s.materials.size());
     const Material& rm = s.materials[size_t(mi)];
     int k = 0;
-    for (auto h : m.om.fh_range(f)) {
+    for (auto h : m.om().fh_range(f)) {
       const io::SoupCorner& c = s.corners[3 * t + size_t(k)];
-      EXPECT_EQ(c.position, m.om.to_vertex_handle(h).idx());
+      EXPECT_EQ(c.position, m.om().to_vertex_handle(h).idx());
       if (t < 2) {
         ASSERT_GE(c.uv, 0) << "face " << t << " corner " << k;
-        EXPECT_EQ(s.uvs[size_t(c.uv)], m.om.texcoord2D(h)) << "face " << t << " corner " << k;
+        EXPECT_EQ(s.uvs[size_t(c.uv)], m.om().texcoord2D(h)) << "face " << t << " corner " << k;
       } else {
         EXPECT_EQ(c.uv, -1) << "face " << t << " has no cut-out and gets no UVs";
       }
@@ -138,14 +138,14 @@ TEST(ExportObj, SharedCornerUvsAreWrittenOnce) {
   leaf.alphaMap.path = (tmp.path / "a.png").string();
   m.materials = {leaf};
   TriMesh::VertexHandle v[4];
-  for (int i = 0; i < 4; ++i) v[i] = m.om.add_vertex({double(i & 1), double(i >> 1), 0});
+  for (int i = 0; i < 4; ++i) v[i] = m.editOm().add_vertex({double(i & 1), double(i >> 1), 0});
   const int tris[2][3] = {{0, 1, 3}, {0, 3, 2}};
   for (auto& tr : tris) {
     auto f = m.addTriangle(v[tr[0]], v[tr[1]], v[tr[2]]);
-    m.om.property(m.material, f) = 0;
-    for (auto h : m.om.fh_range(f)) {
-      const int i = m.om.to_vertex_handle(h).idx();
-      m.om.set_texcoord2D(h, OpenMesh::Vec2f(float(i & 1), float(i >> 1)));
+    m.material[f] = 0;
+    for (auto h : m.om().fh_range(f)) {
+      const int i = m.om().to_vertex_handle(h).idx();
+      m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(float(i & 1), float(i >> 1)));
     }
   }
   lodexport::ObjCutouts cut{tmp.path.string()};

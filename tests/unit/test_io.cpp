@@ -29,7 +29,7 @@ double soupArea(const io::MeshSoup& s) {
 }
 double meshArea(const Mesh& m) {
   double a = 0;
-  for (auto f : m.om.faces()) a += m.faceArea(f);
+  for (auto f : m.om().faces()) a += m.faceArea(f);
   return a;
 }
 ReadMeshResult readDefault(const std::string& p) {
@@ -146,10 +146,10 @@ TEST(BuildMesh, WeldsSeamsKeepsCornerUvsDropsDegenerateSplitsNonManifold) {
   // Area conserved (the dropped face has zero area up to 1e-10).
   EXPECT_NEAR(meshArea(m), soupArea(s), 1e-9);
   // Seam: faces 0 and 1 share a vertex handle for position (1,0,0) yet keep their own UVs.
-  auto f0 = m.om.face_handle(0), f1 = m.om.face_handle(1);
+  auto f0 = m.om().face_handle(0), f1 = m.om().face_handle(1);
   std::map<int, OpenMesh::Vec2f> uv0, uv1;
-  for (auto h : m.om.fh_range(f0)) uv0[m.om.to_vertex_handle(h).idx()] = m.om.texcoord2D(h);
-  for (auto h : m.om.fh_range(f1)) uv1[m.om.to_vertex_handle(h).idx()] = m.om.texcoord2D(h);
+  for (auto h : m.om().fh_range(f0)) uv0[m.om().to_vertex_handle(h).idx()] = m.om().texcoord2D(h);
+  for (auto h : m.om().fh_range(f1)) uv1[m.om().to_vertex_handle(h).idx()] = m.om().texcoord2D(h);
   int shared = 0;
   for (auto& [v, uv] : uv0)
     if (uv1.count(v)) {
@@ -264,8 +264,8 @@ TEST_P(SharedAssets, LoadsWithSourceCounts) {
   // Welding merges UV-seam duplicates: fewer vertices than read (every asset here has seams or
   // shared positions), and per-face source indices point into the read triangles.
   EXPECT_LE(r.stats.weldedVertices, r.stats.verticesRead);
-  for (auto f : r.mesh.om.faces()) {
-    int src = r.mesh.om.property(r.mesh.source, f);
+  for (auto f : r.mesh.om().faces()) {
+    int src = r.mesh.source[f];
     ASSERT_GE(src, 0);
     ASSERT_LT(size_t(src), soup.facesRead);
   }
@@ -294,7 +294,7 @@ TEST(SharedAssetsDetail, SpiderWindowsPathsAndBunnyWithoutUvs) {
   ReadMeshResult bn = readDefault(test::assetPath("stanford_bunny/stanford-bunny.obj"));
   EXPECT_EQ(bn.mesh.faceCount(), 69451u);
   EXPECT_TRUE(bn.mesh.materials.empty());
-  for (auto f : bn.mesh.om.faces()) ASSERT_EQ(bn.mesh.om.property(bn.mesh.material, f), -1);
+  for (auto f : bn.mesh.om().faces()) ASSERT_EQ(bn.mesh.material[f], -1);
   EXPECT_EQ(bn.stats.weldedVertices, 35947u);
 }
 

@@ -19,12 +19,12 @@ namespace {
 Mesh attributedMesh() {
   Interrupter intr;
   Mesh m = readMeshFile(test::assetPath("spot/spot_triangulated_textured.obj"), {}, intr).mesh;
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const int i = f.idx();
-    m.om.property(m.albedo, f) = {i * 1e-4f, 0.5f, 1.f / (i + 1)};
-    m.om.property(m.specular, f) = {0.04f, i * 3e-5f, 0.f};
-    m.om.property(m.sggx, f) = {0.1f + i * 1e-5f, 0.2f, 0.7f, -0.01f, 0.02f * (i % 3), 0.003f};
-    m.om.property(m.coverage, f) = float(i % 11) / 10.f;
+    m.albedo[f] = {i * 1e-4f, 0.5f, 1.f / (i + 1)};
+    m.specular[f] = {0.04f, i * 3e-5f, 0.f};
+    m.sggx[f] = {0.1f + i * 1e-5f, 0.2f, 0.7f, -0.01f, 0.02f * (i % 3), 0.003f};
+    m.coverage[f] = float(i % 11) / 10.f;
   }
   return m;
 }
@@ -37,16 +37,16 @@ TEST(Ply, RoundTripThroughLodgraphReader) {
   Mesh r = readPlyMesh(bytes, "mem.ply");
   ASSERT_EQ(r.vertexCount(), m.vertexCount());
   ASSERT_EQ(r.faceCount(), m.faceCount());
-  for (auto v : m.om.vertices())
-    for (int c = 0; c < 3; ++c) ASSERT_EQ(float(r.om.point(v)[c]), float(m.om.point(v)[c]));
-  for (auto f : m.om.faces()) {
-    ASSERT_EQ(r.om.property(r.albedo, f), m.om.property(m.albedo, f));
-    ASSERT_EQ(r.om.property(r.specular, f), m.om.property(m.specular, f));
-    ASSERT_EQ(r.om.property(r.sggx, f), m.om.property(m.sggx, f));
-    ASSERT_EQ(r.om.property(r.coverage, f), m.om.property(m.coverage, f));
+  for (auto v : m.om().vertices())
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(float(r.om().point(v)[c]), float(m.om().point(v)[c]));
+  for (auto f : m.om().faces()) {
+    ASSERT_EQ(r.albedo[f], m.albedo[f]);
+    ASSERT_EQ(r.specular[f], m.specular[f]);
+    ASSERT_EQ(r.sggx[f], m.sggx[f]);
+    ASSERT_EQ(r.coverage[f], m.coverage[f]);
     std::vector<int> a, b;
-    for (auto v : m.om.fv_range(f)) a.push_back(v.idx());
-    for (auto v : r.om.fv_range(f)) b.push_back(v.idx());
+    for (auto v : m.om().fv_range(f)) a.push_back(v.idx());
+    for (auto v : r.om().fv_range(f)) b.push_back(v.idx());
     ASSERT_EQ(a, b);
   }
   // Deterministic bytes; debug colours add three uchar properties per face.
@@ -67,7 +67,7 @@ TEST(Ply, OpenMeshReadsOurFile) {
   test::TempDir d;
   PlyOptions o;
   o.faceColors.resize(m.faceCount());
-  for (auto f : m.om.faces()) o.faceColors[f.idx()] = {uint8_t(f.idx() % 256), 7, 200};
+  for (auto f : m.om().faces()) o.faceColors[f.idx()] = {uint8_t(f.idx() % 256), 7, 200};
   {
     std::ofstream out(d / "m.ply", std::ios::binary);
     out << writePlyBytes(m, o);
@@ -79,7 +79,7 @@ TEST(Ply, OpenMeshReadsOurFile) {
   ASSERT_EQ(om.n_vertices(), m.vertexCount());
   ASSERT_EQ(om.n_faces(), m.faceCount());
   for (auto v : om.vertices())
-    for (int c = 0; c < 3; ++c) ASSERT_EQ(om.point(v)[c], float(m.om.point(TriMesh::VertexHandle(v.idx()))[c]));
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(om.point(v)[c], float(m.om().point(TriMesh::VertexHandle(v.idx()))[c]));
   ASSERT_TRUE(opt.face_has_color());
   for (auto f : om.faces()) {
     auto col = om.color(f);
@@ -101,7 +101,7 @@ TEST(Ply, AsciiAndPolygonsReadThroughReadMesh) {
   EXPECT_EQ(r.stats.facesRead, 1u);
   EXPECT_EQ(r.mesh.faceCount(), 3u);
   double area = 0;
-  for (auto f : r.mesh.om.faces()) area += r.mesh.faceArea(f);
+  for (auto f : r.mesh.om().faces()) area += r.mesh.faceArea(f);
   EXPECT_NEAR(area, 1.25, 1e-12);
   {
     std::ofstream out(d / "b.ply");
@@ -119,8 +119,8 @@ TEST(Preview, DeterministicZBufferedRasterAndPng) {
   Mesh m;
   // A red square at z = 0 in front of (view along −z) a green one at z = −1 that is larger.
   auto add = [&](double z, double s) {
-    TriMesh::VertexHandle v[4] = {m.om.add_vertex(Vec3d(-s, -s, z)), m.om.add_vertex(Vec3d(s, -s, z)),
-                                  m.om.add_vertex(Vec3d(s, s, z)), m.om.add_vertex(Vec3d(-s, s, z))};
+    TriMesh::VertexHandle v[4] = {m.editOm().add_vertex(Vec3d(-s, -s, z)), m.editOm().add_vertex(Vec3d(s, -s, z)),
+                                  m.editOm().add_vertex(Vec3d(s, s, z)), m.editOm().add_vertex(Vec3d(-s, s, z))};
     m.addTriangle(v[0], v[1], v[2]);
     m.addTriangle(v[0], v[2], v[3]);
   };
@@ -171,18 +171,18 @@ TEST(Ply, CutoutFacesCarryUvsAndAlphaMapIndex) {
   }
   std::vector<TriMesh::VertexHandle> v;
   for (int q = 0; q < 3; ++q)
-    for (int i = 0; i < 4; ++i) v.push_back(m.om.add_vertex({double(i & 1) + 2.0 * q, double(i >> 1), 0}));
+    for (int i = 0; i < 4; ++i) v.push_back(m.editOm().add_vertex({double(i & 1) + 2.0 * q, double(i >> 1), 0}));
   for (int q = 0; q < 3; ++q)
     for (int t = 0; t < 2; ++t) {
       const int b = 4 * q;
       auto f = t == 0 ? m.addTriangle(v[size_t(b)], v[size_t(b + 1)], v[size_t(b + 3)])
                       : m.addTriangle(v[size_t(b)], v[size_t(b + 3)], v[size_t(b + 2)]);
       ASSERT_TRUE(f.is_valid());
-      m.om.property(m.material, f) = q;
-      m.om.property(m.albedo, f) = {0.1f * float(f.idx()), 0.5f, 0.25f};
+      m.material[f] = q;
+      m.albedo[f] = {0.1f * float(f.idx()), 0.5f, 0.25f};
       int k = 0;
-      for (auto h : m.om.fh_range(f)) {
-        m.om.set_texcoord2D(h, OpenMesh::Vec2f(0.1f * float(f.idx()) + 0.01f * float(k), 0.03f * float(k)));
+      for (auto h : m.om().fh_range(f)) {
+        m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(0.1f * float(f.idx()) + 0.01f * float(k), 0.03f * float(k)));
         ++k;
       }
     }
@@ -194,22 +194,22 @@ TEST(Ply, CutoutFacesCarryUvsAndAlphaMapIndex) {
 
   io::MeshSoup s = readPlySoup(bytes, "mem.ply");
   ASSERT_EQ(s.trianglesRead(), m.faceCount());
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     const size_t t = size_t(f.idx());
     const bool cut = t < 4;  // quads 0 and 1
     int k = 0;
-    for (auto h : m.om.fh_range(f)) {
+    for (auto h : m.om().fh_range(f)) {
       const io::SoupCorner& c = s.corners[3 * t + size_t(k++)];
       if (cut) {
         ASSERT_GE(c.uv, 0);
-        EXPECT_EQ(s.uvs[size_t(c.uv)], m.om.texcoord2D(h)) << "face " << t;
+        EXPECT_EQ(s.uvs[size_t(c.uv)], m.om().texcoord2D(h)) << "face " << t;
       } else {
         EXPECT_EQ(c.uv, -1) << "face " << t << " has no cut-out";
       }
     }
   }
   Mesh r = readPlyMesh(bytes, "mem.ply");
-  for (auto f : m.om.faces()) EXPECT_EQ(r.om.property(r.albedo, f), m.om.property(m.albedo, f));
+  for (auto f : m.om().faces()) EXPECT_EQ(r.albedo[f], m.albedo[f]);
 
   // The alpha_map values, walking the binary face records: uchar 3, 3 int, 13 float, uchar n, n float, int.
   size_t p = bytes.find("end_header\n") + 11 + 12 * m.vertexCount();

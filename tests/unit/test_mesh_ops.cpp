@@ -18,7 +18,7 @@ Mesh grid(int n, int materials, double z) {
   Mesh m;
   std::vector<TriMesh::VertexHandle> v;
   for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) v.push_back(m.om.add_vertex({double(i), double(j), z + 0.01 * i * j}));
+    for (int i = 0; i <= n; ++i) v.push_back(m.editOm().add_vertex({double(i), double(j), z + 0.01 * i * j}));
   auto at = [&](int i, int j) { return v[size_t(j * (n + 1) + i)]; };
   int k = 0;
   for (int j = 0; j < n; ++j)
@@ -27,14 +27,14 @@ Mesh grid(int n, int materials, double z) {
         auto f = t == 0 ? m.addTriangle(at(i, j), at(i + 1, j), at(i + 1, j + 1))
                         : m.addTriangle(at(i, j), at(i + 1, j + 1), at(i, j + 1));
         const int fi = f.idx();
-        for (auto h : m.om.fh_range(f)) m.om.set_texcoord2D(h, {0.001f * float(k), 0.5f - 0.002f * float(k++)});
-        m.om.property(m.albedo, f) = {0.01f * fi, 0.5f, 1.f - 0.01f * fi};
-        m.om.property(m.specular, f) = {0.f, 0.001f * fi, 0.f};
-        m.om.property(m.sggx, f) = {1.f, 2.f, 3.f, 0.001f * fi, 0.f, -0.001f * fi};
-        m.om.property(m.coverage, f) = float(fi % 5) / 4.f;
-        m.om.property(m.material, f) = materials ? fi % materials : -1;
-        m.om.property(m.macro, f) = uint8_t(fi % 3 == 0);
-        m.om.property(m.source, f) = 5000 + fi;
+        for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, {0.001f * float(k), 0.5f - 0.002f * float(k++)});
+        m.albedo[f] = {0.01f * fi, 0.5f, 1.f - 0.01f * fi};
+        m.specular[f] = {0.f, 0.001f * fi, 0.f};
+        m.sggx[f] = {1.f, 2.f, 3.f, 0.001f * fi, 0.f, -0.001f * fi};
+        m.coverage[f] = float(fi % 5) / 4.f;
+        m.material[f] = materials ? fi % materials : -1;
+        m.macro[f] = uint8_t(fi % 3 == 0);
+        m.source[f] = 5000 + fi;
       }
   m.materials.resize(size_t(materials));
   for (int i = 0; i < materials; ++i) m.materials[size_t(i)].name = "m" + std::to_string(i);
@@ -48,9 +48,9 @@ struct Corners {
 Corners corners(const Mesh& m, TriMesh::FaceHandle f) {
   Corners c;
   int k = 0;
-  for (auto h : m.om.fh_range(f)) {
-    c.p[size_t(k)] = m.om.point(m.om.to_vertex_handle(h));
-    c.uv[size_t(k++)] = m.om.texcoord2D(h);
+  for (auto h : m.om().fh_range(f)) {
+    c.p[size_t(k)] = m.om().point(m.om().to_vertex_handle(h));
+    c.uv[size_t(k++)] = m.om().texcoord2D(h);
   }
   return c;
 }
@@ -64,20 +64,20 @@ void expectSameFace(const Mesh& src, TriMesh::FaceHandle f, const Mesh& out, Tri
     if (a.p[0] == b.p[size_t(r)] && a.p[1] == b.p[size_t((r + 1) % 3)] && a.p[2] == b.p[size_t((r + 2) % 3)]) rot = r;
   ASSERT_GE(rot, 0) << "face " << g.idx() << " is not face " << f.idx() << " with the same orientation";
   for (int c = 0; c < 3; ++c) EXPECT_EQ(a.uv[size_t(c)], b.uv[size_t((rot + c) % 3)]) << "corner " << c << " of face " << g.idx();
-  EXPECT_EQ(src.om.property(src.albedo, f), out.om.property(out.albedo, g));
-  EXPECT_EQ(src.om.property(src.specular, f), out.om.property(out.specular, g));
-  EXPECT_EQ(src.om.property(src.sggx, f), out.om.property(out.sggx, g));
-  EXPECT_EQ(src.om.property(src.coverage, f), out.om.property(out.coverage, g));
-  const int mat = src.om.property(src.material, f);
-  EXPECT_EQ(mat < 0 ? mat : mat + materialOffset, out.om.property(out.material, g));
-  EXPECT_EQ(src.om.property(src.macro, f), out.om.property(out.macro, g));
-  EXPECT_EQ(src.om.property(src.source, f), out.om.property(out.source, g));
+  EXPECT_EQ(src.albedo[f], out.albedo[g]);
+  EXPECT_EQ(src.specular[f], out.specular[g]);
+  EXPECT_EQ(src.sggx[f], out.sggx[g]);
+  EXPECT_EQ(src.coverage[f], out.coverage[g]);
+  const int mat = src.material[f];
+  EXPECT_EQ(mat < 0 ? mat : mat + materialOffset, out.material[g]);
+  EXPECT_EQ(src.macro[f], out.macro[g]);
+  EXPECT_EQ(src.source[f], out.source[g]);
 }
 
 size_t usedVertices(const Mesh& m) {
   std::set<int> used;
-  for (auto f : m.om.faces())
-    for (auto v : m.om.fv_range(f)) used.insert(v.idx());
+  for (auto f : m.om().faces())
+    for (auto v : m.om().fv_range(f)) used.insert(v.idx());
   return used.size();
 }
 
@@ -89,7 +89,7 @@ TEST(MeshOps, FilterKeepsExactlyTheSelectedFacesInOrder) {
   auto keep = [&](int f) { return ((f / 2) % 12 + (f / 2) / 12) % 2 == 0 || f % 7 == 0; };
   const Mesh out = filterFaces(m, keep);
   std::vector<int> kept;
-  for (auto f : m.om.faces())
+  for (auto f : m.om().faces())
     if (keep(f.idx())) kept.push_back(f.idx());
   ASSERT_EQ(out.faceCount(), kept.size());
   for (size_t i = 0; i < kept.size(); ++i)
@@ -98,7 +98,7 @@ TEST(MeshOps, FilterKeepsExactlyTheSelectedFacesInOrder) {
   EXPECT_EQ(usedVertices(out), out.vertexCount());
   std::set<int> srcUsed;
   for (int f : kept)
-    for (auto v : m.om.fv_range(TriMesh::FaceHandle(f))) srcUsed.insert(v.idx());
+    for (auto v : m.om().fv_range(TriMesh::FaceHandle(f))) srcUsed.insert(v.idx());
   EXPECT_GE(out.vertexCount(), srcUsed.size());
   EXPECT_LE(out.vertexCount(), srcUsed.size() + 3 * kept.size());
   EXPECT_EQ(out.materials, m.materials);
@@ -121,31 +121,31 @@ TEST(MeshOps, MergeIsAThenBWithShiftedMaterials) {
   EXPECT_EQ(out.vertexCount(), a.vertexCount() + b.vertexCount());
   ASSERT_EQ(out.materials.size(), a.materials.size() + b.materials.size());
   EXPECT_EQ(out.materials[2].name, "m0");
-  for (auto f : a.om.faces()) expectSameFace(a, f, out, f, 0);
-  for (auto f : b.om.faces())
+  for (auto f : a.om().faces()) expectSameFace(a, f, out, f, 0);
+  for (auto f : b.om().faces())
     expectSameFace(b, f, out, TriMesh::FaceHandle(int(a.faceCount()) + f.idx()), int(a.materials.size()));
   // a is copied exactly: its vertices in its order (an isolated vertex included) and each face's corners
   // in the same order from the same first corner, so its bytes are a's.
   Mesh ai = a;
-  const auto iso = ai.om.add_vertex({-7.0, 3.0, 2.0});
+  const auto iso = ai.editOm().add_vertex({-7.0, 3.0, 2.0});
   const Mesh outI = mergeMeshes(ai, b);
   ASSERT_EQ(outI.vertexCount(), ai.vertexCount() + b.vertexCount());
-  EXPECT_EQ(outI.om.point(iso), OpenMesh::Vec3d(-7.0, 3.0, 2.0));
-  for (auto v : ai.om.vertices()) EXPECT_EQ(outI.om.point(v), ai.om.point(v));
-  for (auto f : ai.om.faces()) {
-    auto h = ai.om.halfedge_handle(f), g = outI.om.halfedge_handle(f);
-    for (int k = 0; k < 3; ++k, h = ai.om.next_halfedge_handle(h), g = outI.om.next_halfedge_handle(g)) {
-      EXPECT_EQ(ai.om.to_vertex_handle(h), outI.om.to_vertex_handle(g));
-      EXPECT_EQ(ai.om.texcoord2D(h), outI.om.texcoord2D(g));
+  EXPECT_EQ(outI.om().point(iso), OpenMesh::Vec3d(-7.0, 3.0, 2.0));
+  for (auto v : ai.om().vertices()) EXPECT_EQ(outI.om().point(v), ai.om().point(v));
+  for (auto f : ai.om().faces()) {
+    auto h = ai.om().halfedge_handle(f), g = outI.om().halfedge_handle(f);
+    for (int k = 0; k < 3; ++k, h = ai.om().next_halfedge_handle(h), g = outI.om().next_halfedge_handle(g)) {
+      EXPECT_EQ(ai.om().to_vertex_handle(h), outI.om().to_vertex_handle(g));
+      EXPECT_EQ(ai.om().texcoord2D(h), outI.om().texcoord2D(g));
     }
   }
-  for (auto f : b.om.faces())
+  for (auto f : b.om().faces())
     expectSameFace(b, f, outI, TriMesh::FaceHandle(int(ai.faceCount()) + f.idx()), int(ai.materials.size()));
   // With an empty mesh on either side: a copy.
   const Mesh e;
   const Mesh left = mergeMeshes(e, b), right = mergeMeshes(a, e);
   ASSERT_EQ(left.faceCount(), b.faceCount());
   ASSERT_EQ(right.faceCount(), a.faceCount());
-  for (auto f : b.om.faces()) expectSameFace(b, f, left, f, 0);
-  for (auto f : a.om.faces()) expectSameFace(a, f, right, f, 0);
+  for (auto f : b.om().faces()) expectSameFace(b, f, left, f, 0);
+  for (auto f : a.om().faces()) expectSameFace(a, f, right, f, 0);
 }

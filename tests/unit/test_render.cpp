@@ -24,19 +24,19 @@ Interrupter gIntr;
 // Adds the quad p0, p0+a, p0+a+b, p0+b (two triangles) with UVs (0,0),(1,0),(1,1),(0,1).
 void addQuad(Mesh& m, V3 p0, V3 a, V3 b, Rgb albedo = {0.5f, 0.5f, 0.5f}, float coverage = 1.f, int material = -1) {
   auto P = [&](double s, double t) { return TriMesh::Point(p0[0] + s * a[0] + t * b[0], p0[1] + s * a[1] + t * b[1], p0[2] + s * a[2] + t * b[2]); };
-  auto v0 = m.om.add_vertex(P(0, 0)), v1 = m.om.add_vertex(P(1, 0)), v2 = m.om.add_vertex(P(1, 1)), v3 = m.om.add_vertex(P(0, 1));
+  auto v0 = m.editOm().add_vertex(P(0, 0)), v1 = m.editOm().add_vertex(P(1, 0)), v2 = m.editOm().add_vertex(P(1, 1)), v3 = m.editOm().add_vertex(P(0, 1));
   const OpenMesh::Vec2f uv[4] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
   const TriMesh::VertexHandle vs[4] = {v0, v1, v2, v3};
   for (auto tri : {std::array<int, 3>{0, 1, 2}, std::array<int, 3>{0, 2, 3}}) {
     auto f = m.addTriangle(vs[tri[0]], vs[tri[1]], vs[tri[2]]);
     ASSERT_TRUE(f.is_valid());
-    m.om.property(m.albedo, f) = albedo;
-    m.om.property(m.coverage, f) = coverage;
-    m.om.property(m.material, f) = material;
-    for (auto h : m.om.fh_range(f)) {
-      auto vh = m.om.to_vertex_handle(h);
+    m.albedo[f] = albedo;
+    m.coverage[f] = coverage;
+    m.material[f] = material;
+    for (auto h : m.om().fh_range(f)) {
+      auto vh = m.om().to_vertex_handle(h);
       for (int k = 0; k < 4; ++k)
-        if (vh == vs[k]) m.om.set_texcoord2D(h, uv[k]);
+        if (vh == vs[k]) m.editOm().set_texcoord2D(h, uv[k]);
     }
   }
 }
@@ -489,7 +489,7 @@ TEST(RenderDeterminism, SameBytesForOneAndTwoThreads) {
   for (int i = 0; i < 6; ++i)
     addQuad(m, {0.1 * i, 0.05 * i, 0.15 * i}, {0.3, 0.1, 0}, {0, 0.3, 0.2}, {0.3f, 0.6f, 0.2f}, 1.f, i % 2 ? 0 : -1);
   addQuad(m, {0, 0, 0.9}, {0.8, 0, 0}, {0, 0.8, 0}, {0.8f, 0.8f, 0.8f}, 0.5f);
-  for (auto f : m.om.faces()) m.om.property(m.specular, f) = {0.04f, 0.04f, 0.04f};
+  for (auto f : m.om().faces()) m.specular[f] = {0.04f, 0.04f, 0.04f};
   auto vol = boxVolume(6, 0.12, 2.5f, {0.3, 1.0, 0.6, 0.2, 0.1, -0.1});
   CameraOptions co;
   co.imageSize = 40;

@@ -25,13 +25,13 @@ namespace {
 Mesh buildMesh(const std::vector<Vec3>& pts, const std::vector<std::array<int, 3>>& tris) {
   Mesh m;
   std::vector<TriMesh::VertexHandle> vh;
-  for (auto& p : pts) vh.push_back(m.om.add_vertex(p));
+  for (auto& p : pts) vh.push_back(m.editOm().add_vertex(p));
   for (auto& t : tris) {
     auto f = m.addTriangle(vh[t[0]], vh[t[1]], vh[t[2]]);
     EXPECT_TRUE(f.is_valid());
     if (f.is_valid()) {
-      m.om.property(m.macro, f) = 1;
-      m.om.property(m.source, f) = f.idx();
+      m.macro[f] = 1;
+      m.source[f] = f.idx();
     }
   }
   return m;
@@ -83,16 +83,16 @@ double area(const TriMesh& om, TriMesh::FaceHandle f) { return 0.5 * faceNormal(
 void randomAttributes(Mesh& m, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(0.f, 1.f);
-  for (auto f : m.om.faces()) {
+  for (auto f : m.om().faces()) {
     Rgb a{u(rng), u(rng), u(rng)}, s{u(rng), u(rng), u(rng)};
-    m.om.property(m.albedo, f) = a;
-    m.om.property(m.specular, f) = s;
-    m.om.property(m.coverage, f) = u(rng);
+    m.albedo[f] = a;
+    m.specular[f] = s;
+    m.coverage[f] = u(rng);
     Vec3 n(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
     if (n.norm() < 1e-3) n = Vec3(0, 0, 1);
     Sggx g = surfaceSggx(n.normalized(), 0.05 + u(rng));
-    m.om.property(m.sggx, f) = g;
-    m.om.property(m.material, f) = int(rng() % 3);
+    m.sggx[f] = g;
+    m.material[f] = int(rng() % 3);
   }
 }
 
@@ -101,8 +101,8 @@ std::array<double, S::kChannels> areaMean(const Mesh& m, double* totalArea = nul
   std::array<double, S::kChannels> s{};
   double at = 0;
   auto a = S::gatherAttributes(m);
-  for (auto f : m.om.faces()) {
-    const double w = area(m.om, f);
+  for (auto f : m.om().faces()) {
+    const double w = area(m.om(), f);
     at += w;
     for (int c = 0; c < S::kChannels; ++c) s[c] += w * a[size_t(f.idx()) * S::kChannels + c];
   }
@@ -205,9 +205,9 @@ TEST(Simplify, PlanarMeanPreserved) {
   }
   // Pre-filtering must actually have mixed attributes (otherwise the check above proves nothing).
   size_t changed = 0;
-  for (auto f : s.mesh->om.faces()) {
+  for (auto f : s.mesh->om().faces()) {
     auto F = TriMesh::FaceHandle(int(s.rec->outFaceSource[f.idx()]));
-    if (s.mesh->om.property(s.mesh->albedo, f) != m.om.property(m.albedo, F)) ++changed;
+    if (s.mesh->albedo[f] != m.albedo[F]) ++changed;
   }
   EXPECT_GT(changed, s.mesh->faceCount() / 2);
 }
@@ -251,7 +251,7 @@ TEST(Simplify, WeightIdentitiesRandomAreas) {
 TEST(Simplify, WeightIdentitiesRandomCollapses) {
   Mesh m = makeSphere(3);
   randomAttributes(m, 5);
-  TriMesh& om = m.om;
+  TriMesh& om = m.editOm();
   std::mt19937 rng(9);
   std::vector<double> attrs = S::gatherAttributes(m);
   int done = 0;
@@ -322,42 +322,42 @@ TEST(Simplify, UntouchedAndSubResolutionFaces) {
   Mesh m = makeGrid(40, 0.3, 21);
   // Stretch the cells right of x = 0.8 four times (edges 0.1 > r): faces there are mostly not adjacent
   // to any collapse.
-  for (auto v : m.om.vertices()) {
-    auto p = m.om.point(v);
-    if (p[0] > 0.8) m.om.set_point(v, Vec3(0.8 + 4 * (p[0] - 0.8), p[1], p[2]));
+  for (auto v : m.om().vertices()) {
+    auto p = m.om().point(v);
+    if (p[0] > 0.8) m.editOm().set_point(v, Vec3(0.8 + 4 * (p[0] - 0.8), p[1], p[2]));
   }
   randomAttributes(m, 23);
   // A disc of sub-resolution faces and a band of them.
-  for (auto f : m.om.faces()) {
-    Vec3 c = m.om.calc_face_centroid(f);
+  for (auto f : m.om().faces()) {
+    Vec3 c = m.om().calc_face_centroid(f);
     bool sub = (c - Vec3(0.3, 0.3, 0)).norm() < 0.12 || (c[0] > 0.7 && c[0] < 0.75);
-    m.om.property(m.macro, f) = sub ? 0 : 1;
+    m.macro[f] = sub ? 0 : 1;
   }
   auto s = run(m, 3.5 / 40);
   ASSERT_GT(s.st.collapses, 300u);
   std::set<uint32_t> touchedV;
   for (auto& op : s.rec->ops) touchedV.insert(op.from), touchedV.insert(op.to);
   size_t untouched = 0, sub = 0;
-  for (auto F : m.om.faces()) {
+  for (auto F : m.om().faces()) {
     bool adj = false;
-    for (auto v : m.om.fv_range(F)) adj |= touchedV.count(uint32_t(v.idx())) > 0;
-    const bool isSub = !m.om.property(m.macro, F);
+    for (auto v : m.om().fv_range(F)) adj |= touchedV.count(uint32_t(v.idx())) > 0;
+    const bool isSub = !m.macro[F];
     if (adj && !isSub) continue;
     const int32_t f = s.rec->faceMap[F.idx()];
     ASSERT_GE(f, 0) << "face " << F.idx() << " vanished without being adjacent to a collapse";
     auto fo = TriMesh::FaceHandle(f);
-    const TriMesh& oo = s.mesh->om;
-    EXPECT_EQ(oo.property(s.mesh->albedo, fo), m.om.property(m.albedo, F));
-    EXPECT_EQ(oo.property(s.mesh->specular, fo), m.om.property(m.specular, F));
-    EXPECT_EQ(oo.property(s.mesh->sggx, fo), m.om.property(m.sggx, F));
-    EXPECT_EQ(oo.property(s.mesh->coverage, fo), m.om.property(m.coverage, F));
-    EXPECT_EQ(oo.property(s.mesh->material, fo), m.om.property(m.material, F));
-    EXPECT_EQ(oo.property(s.mesh->macro, fo), m.om.property(m.macro, F));
+    const TriMesh& oo = s.mesh->om();
+    EXPECT_EQ(s.mesh->albedo[fo], m.albedo[F]);
+    EXPECT_EQ(s.mesh->specular[fo], m.specular[F]);
+    EXPECT_EQ(s.mesh->sggx[fo], m.sggx[F]);
+    EXPECT_EQ(s.mesh->coverage[fo], m.coverage[F]);
+    EXPECT_EQ(s.mesh->material[fo], m.material[F]);
+    EXPECT_EQ(s.mesh->macro[fo], m.macro[F]);
     // Same corners, same positions, same UVs.
-    auto ih = m.om.halfedge_handle(F);
+    auto ih = m.om().halfedge_handle(F);
     std::set<std::array<double, 3>> pin, pout;
-    for (int k = 0; k < 3; ++k, ih = m.om.next_halfedge_handle(ih)) {
-      auto p = m.om.point(m.om.to_vertex_handle(ih));
+    for (int k = 0; k < 3; ++k, ih = m.om().next_halfedge_handle(ih)) {
+      auto p = m.om().point(m.om().to_vertex_handle(ih));
       pin.insert({p[0], p[1], p[2]});
     }
     for (auto v : oo.fv_range(fo)) {
@@ -371,7 +371,7 @@ TEST(Simplify, UntouchedAndSubResolutionFaces) {
   EXPECT_GT(untouched, 200u);
   std::cout << "untouched macro faces checked: " << untouched << ", sub-resolution faces: " << sub << "\n";
   // Sub-resolution faces are never in a collapse's weight lists.
-  for (auto fid : s.rec->entryFace) EXPECT_TRUE(m.om.property(m.macro, TriMesh::FaceHandle(int(fid)))) << fid;
+  for (auto fid : s.rec->entryFace) EXPECT_TRUE(m.macro[TriMesh::FaceHandle(int(fid))]) << fid;
   // Record weights: c_k sum to 1, all weights in [0,1].
   for (auto& op : s.rec->ops) {
     double cs = 0;
@@ -388,17 +388,17 @@ TEST(Simplify, UntouchedAndSubResolutionFaces) {
 TEST(Simplify, OutputInvariants) {
   for (int variant = 0; variant < 3; ++variant) {
     Mesh m = variant == 0 ? makeSphere(4) : variant == 1 ? makeSphere(4, 0.02, 30) : makeGrid(30, 0.4, 5);
-    const double e0 = maxEdge(m.om);
+    const double e0 = maxEdge(m.om());
     const double r = 4 * e0;
     for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
       auto s = run(m, r, pl);
-      const TriMesh& oo = s.mesh->om;
+      const TriMesh& oo = s.mesh->om();
       EXPECT_GT(s.st.collapses, m.faceCount() / 4) << "variant " << variant;
       // Edges that existed before may be longer than r only if untouched; here every input edge < r.
       EXPECT_LE(maxEdge(oo), r * (1 + 1e-12)) << "variant " << variant;
       for (auto f : oo.faces()) {
         auto F = TriMesh::FaceHandle(int(s.rec->outFaceSource[f.idx()]));
-        Vec3 no = faceNormal(oo, f), ni = faceNormal(m.om, F);
+        Vec3 no = faceNormal(oo, f), ni = faceNormal(m.om(), F);
         EXPECT_GT(OpenMesh::dot(no, ni), 0.0) << "flipped face " << f.idx() << " variant " << variant;
         EXPECT_GT(no.norm(), 0.0);
       }
@@ -425,11 +425,11 @@ TEST(Simplify, OutputInvariants) {
 TEST(Simplify, RunsToCompletion) {
   Mesh sphere = makeSphere(4, 0.01, 25);
   Mesh grid = makeGrid(40, 0.3, 3);
-  for (auto f : grid.om.faces())
-    if (grid.om.calc_face_centroid(f)[0] < 0.3) grid.om.property(grid.macro, f) = 0;
+  for (auto f : grid.om().faces())
+    if (grid.om().calc_face_centroid(f)[0] < 0.3) grid.macro[f] = 0;
   for (Mesh* m : {&sphere, &grid})
     for (auto pl : {S::Placement::Qem, S::Placement::Volume})
-      for (double r : {1.5 * maxEdge(m->om), 5.0 * maxEdge(m->om)}) {
+      for (double r : {1.5 * maxEdge(m->om()), 5.0 * maxEdge(m->om())}) {
         Interrupter intr;
         S::Options o;
         o.resolution = r;
@@ -447,15 +447,15 @@ TEST(Simplify, SggxRoughensAndGetsAnisotropic) {
   auto spreadStats = [](const Mesh& m, double& meanSpread, double& meanAniso, double& alongMeridian) {
     meanSpread = meanAniso = alongMeridian = 0;
     double at = 0;
-    for (auto f : m.om.faces()) {
+    for (auto f : m.om().faces()) {
       double ev[3];
       Vec3 vec[3];
-      eigSym3(m.om.property(m.sggx, f), ev, vec);
-      const double w = area(m.om, f);
+      eigSym3(m.sggx[f], ev, vec);
+      const double w = area(m.om(), f);
       meanSpread += w * (ev[0] + ev[1]) / (2 * ev[2]);  // ~ alpha^2 of the lobe
       meanAniso += w * ev[1] / std::max(ev[0], 1e-12);
       // Meridian direction at the face centre: e_theta.
-      Vec3 c = m.om.calc_face_centroid(f).normalized();
+      Vec3 c = m.om().calc_face_centroid(f).normalized();
       Vec3 eth = Vec3(c[0] * c[2], c[1] * c[2], -(c[0] * c[0] + c[1] * c[1]));
       if (eth.norm() > 1e-3) alongMeridian += w * std::abs(OpenMesh::dot(vec[1], eth.normalized()));
       at += w;
@@ -466,15 +466,15 @@ TEST(Simplify, SggxRoughensAndGetsAnisotropic) {
   double smoothAniso[4] = {0, 0, 0, 0};
   for (int grooved = 0; grooved < 2; ++grooved) {
     Mesh m = grooved ? makeSphere(5, 0.01, 60) : makeSphere(5);
-    for (auto f : m.om.faces()) {
-      Vec3 n = faceNormal(m.om, f).normalized();
-      m.om.property(m.sggx, f) = surfaceSggx(n, alpha);
-      m.om.property(m.specular, f) = {0.04f, 0.04f, 0.04f};
+    for (auto f : m.om().faces()) {
+      Vec3 n = faceNormal(m.om(), f).normalized();
+      m.sggx[f] = surfaceSggx(n, alpha);
+      m.specular[f] = {0.04f, 0.04f, 0.04f};
     }
     double sp0, an0, mer0;
     spreadStats(m, sp0, an0, mer0);
     std::shared_ptr<const Mesh> cur = std::make_shared<Mesh>(m);
-    double r = 2.5 * maxEdge(m.om), prev = sp0;
+    double r = 2.5 * maxEdge(m.om()), prev = sp0;
     std::cout << (grooved ? "grooved" : "smooth") << " level 0: faces " << m.faceCount() << " spread " << sp0
               << " aniso " << an0 << "\n";
     for (int level = 1; level <= 3; ++level, r *= 2) {
@@ -521,13 +521,13 @@ TEST(Simplify, ReplayEqualsRecompute) {
   EXPECT_EQ(recordBytes(*recBack), bytesA);
   // Inline application == replay of the deserialized record.
   auto outA = S::replayPrefilter(*recBack, a, intr);
-  for (auto f : outA->om.faces()) {
+  for (auto f : outA->om().faces()) {
     const double* d = &inlineA[size_t(recA->outFaceSource[f.idx()]) * S::kChannels];
-    auto al = outA->om.property(outA->albedo, f);
-    auto sg = outA->om.property(outA->sggx, f);
+    auto al = outA->albedo[f];
+    auto sg = outA->sggx[f];
     for (int c = 0; c < 3; ++c) ASSERT_EQ(al[c], float(d[c]));
     for (int c = 0; c < 6; ++c) ASSERT_EQ(sg[c], float(d[7 + c]));
-    ASSERT_EQ(outA->om.property(outA->coverage, f), float(d[6]));
+    ASSERT_EQ(outA->coverage[f], float(d[6]));
   }
   // Changed attributes: replay of A's record over B == cold run on B (bytes).
   auto replB = S::replayPrefilter(*recA, b, intr);
@@ -538,7 +538,7 @@ TEST(Simplify, ReplayEqualsRecompute) {
   EXPECT_EQ(recordBytes(*S::simplifyMacroSurfaces(a, o, intr)), bytesA);
   // A mesh with different geometry is refused.
   Mesh moved = a;
-  moved.om.set_point(TriMesh::VertexHandle(5), moved.om.point(TriMesh::VertexHandle(5)) * 1.001);
+  moved.editOm().set_point(TriMesh::VertexHandle(5), moved.om().point(TriMesh::VertexHandle(5)) * 1.001);
   EXPECT_THROW(S::replayPrefilter(*recA, moved, intr), InputError);
   Mesh other = makeSphere(3);
   EXPECT_THROW(S::replayPrefilter(*recA, other, intr), InputError);
@@ -553,7 +553,7 @@ TEST(Simplify, ReplayEqualsRecompute) {
 // isolated vertex and sub-resolution faces, and no locked vertex may move or disappear.
 TEST(Simplify, LockedVerticesAreOpenMeshBoundaryNonManifoldIsolatedOrSubResolution) {
   Mesh m = makeGrid(40, 0.3, 31);
-  TriMesh& om = m.om;
+  TriMesh& om = m.editOm();
   // Non-manifold vertex: a triangle hanging from the middle of the bottom boundary (a second gap).
   TriMesh::VertexHandle mid;
   for (auto v : om.vertices())
@@ -562,17 +562,17 @@ TEST(Simplify, LockedVerticesAreOpenMeshBoundaryNonManifoldIsolatedOrSubResoluti
   auto a = om.add_vertex(Vec3(0.45, -0.02, 0)), b = om.add_vertex(Vec3(0.55, -0.02, 0));
   auto f = m.addTriangle(mid, b, a);
   ASSERT_TRUE(f.is_valid());
-  om.property(m.macro, f) = 1;
+  m.macro[f] = 1;
   om.add_vertex(Vec3(0.5, 0.5, 1.0));  // isolated
   ASSERT_FALSE(om.is_manifold(mid));
   for (auto F : om.faces()) {
     const Vec3 c = om.calc_face_centroid(F);
-    if ((c - Vec3(0.7, 0.6, 0)).norm() < 0.1) om.property(m.macro, F) = 0;
+    if ((c - Vec3(0.7, 0.6, 0)).norm() < 0.1) m.macro[F] = 0;
   }
   std::vector<uint8_t> locked(om.n_vertices(), 0);
   for (auto v : om.vertices()) locked[v.idx()] = om.is_boundary(v) || !om.is_manifold(v) || om.is_isolated(v);
   for (auto F : om.faces())
-    if (!om.property(m.macro, F))
+    if (!m.macro[F])
       for (auto v : om.fv_range(F)) locked[v.idx()] = 1;
   size_t nLocked = 0;
   for (auto l : locked) nLocked += l;
@@ -585,7 +585,7 @@ TEST(Simplify, LockedVerticesAreOpenMeshBoundaryNonManifoldIsolatedOrSubResoluti
     if (!locked[v.idx()]) continue;
     const int32_t o = s.rec->vertexMap[v.idx()];
     ASSERT_GE(o, 0);
-    EXPECT_EQ(s.mesh->om.point(TriMesh::VertexHandle(o)), om.point(v)) << "locked vertex " << v.idx() << " moved";
+    EXPECT_EQ(s.mesh->om().point(TriMesh::VertexHandle(o)), om.point(v)) << "locked vertex " << v.idx() << " moved";
   }
 }
 
@@ -611,17 +611,17 @@ TEST(Simplify, OutputConnectivityEqualsAddFace) {
   std::mt19937 rng(12345);
   std::shuffle(tris.begin(), tris.end(), rng);
   Mesh m = buildMesh(pts, tris);
-  ASSERT_EQ(m.om.n_faces(), tris.size());
-  for (auto F : m.om.faces())
-    if ((m.om.calc_face_centroid(F) - Vec3(0.7, 0.7, 0)).norm() < 0.08) m.om.property(m.macro, F) = 0;
+  ASSERT_EQ(m.om().n_faces(), tris.size());
+  for (auto F : m.om().faces())
+    if ((m.om().calc_face_centroid(F) - Vec3(0.7, 0.7, 0)).norm() < 0.08) m.macro[F] = 0;
   for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
     auto s = run(m, 4.0 / n, pl);
     ASSERT_GT(s.st.collapses, 200u);
-    const TriMesh& a = s.rec->geometry->om;
+    const TriMesh& a = s.rec->geometry->om();
     const std::string bytes = meshBytes(*s.rec->geometry);
     ByteReader rd(bytes);
     auto ref = deserializeMesh(rd);  // sequential add_face(c2, c0, c1), as the cache does
-    const TriMesh& b = ref->om;
+    const TriMesh& b = ref->om();
     ASSERT_EQ(a.n_vertices(), b.n_vertices());
     ASSERT_EQ(a.n_edges(), b.n_edges());
     ASSERT_EQ(a.n_faces(), b.n_faces());
@@ -646,7 +646,7 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   {  // distinct per-corner UVs (the on-input replay keeps the record's own corner UVs instead of re-reading them)
     std::mt19937 rng(11);
     std::uniform_real_distribution<float> u(0.f, 1.f);
-    for (auto h : m.om.halfedges()) m.om.set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+    for (auto h : m.om().halfedges()) m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
   }
   Interrupter intr;
   for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
@@ -658,13 +658,13 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
     const auto onInput = S::replayPrefilterOnInput(*rec, m, intr);
     EXPECT_EQ(meshBytes(*onInput), meshBytes(*S::replayPrefilter(*rec, m, intr)));
     // Every output corner has the UV of the input corner it comes from.
-    for (auto f : onInput->om.faces()) {
-      auto h = onInput->om.halfedge_handle(f);
-      for (int k = 0; k < 3; ++k, h = onInput->om.next_halfedge_handle(h)) {
+    for (auto f : onInput->om().faces()) {
+      auto h = onInput->om().halfedge_handle(f);
+      for (int k = 0; k < 3; ++k, h = onInput->om().next_halfedge_handle(h)) {
         const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
-        auto ih = m.om.halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
-        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om.next_halfedge_handle(ih);
-        ASSERT_EQ(onInput->om.texcoord2D(h), m.om.texcoord2D(ih));
+        auto ih = m.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
+        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om().next_halfedge_handle(ih);
+        ASSERT_EQ(onInput->om().texcoord2D(h), m.om().texcoord2D(ih));
       }
     }
     Mesh other = makeSphere(3);
@@ -676,13 +676,85 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   auto rec = S::simplifyMacroSurfaces(m, o, intr);
   ASSERT_EQ(rec->ops.size(), 0u);
   auto out = S::replayPrefilter(*rec, m, intr);
-  ASSERT_EQ(out->om.n_faces(), m.om.n_faces());
-  for (auto F : m.om.faces()) {
-    const auto f = TriMesh::FaceHandle(rec->faceMap[F.idx()]);
-    ASSERT_EQ(out->om.property(out->albedo, f), m.om.property(m.albedo, F));
-    ASSERT_EQ(out->om.property(out->sggx, f), m.om.property(m.sggx, F));
-    ASSERT_EQ(out->om.property(out->coverage, f), m.om.property(m.coverage, F));
+  ASSERT_EQ(out->om().n_faces(), m.om().n_faces());
+  // ... and shares the input's attribute columns (no copy); writing one afterwards leaves the input alone.
+  EXPECT_TRUE(out->albedo.sharesWith(m.albedo));
+  EXPECT_TRUE(out->sggx.sharesWith(m.sggx));
+  EXPECT_TRUE(out->material.sharesWith(m.material));
+  {
+    Mesh written = *out;
+    const Rgb before = m.albedo[size_t(0)];
+    written.albedo[size_t(0)] = {9.f, 9.f, 9.f};
+    EXPECT_EQ(m.albedo[size_t(0)], before);
+    EXPECT_EQ(out->albedo[size_t(0)], before);
   }
+  for (auto F : m.om().faces()) {
+    const auto f = TriMesh::FaceHandle(rec->faceMap[F.idx()]);
+    ASSERT_EQ(out->albedo[f], m.albedo[F]);
+    ASSERT_EQ(out->sggx[f], m.sggx[F]);
+    ASSERT_EQ(out->coverage[f], m.coverage[F]);
+  }
+}
+
+// The replay's output shares the record geometry's topology (no copy) when the attributed mesh has the
+// record's corner UVs; with other UVs on the same geometry (a UV edit) the output gets its own topology with
+// those UVs, and the record is left as it was. The record carries both input hashes.
+TEST(Simplify, ReplaySharesRecordTopologyUnlessUVsDiffer) {
+  Mesh m = makeSphere(4, 0.01, 20);
+  randomAttributes(m, 5);
+  Interrupter intr;
+  S::Options o;
+  o.resolution = 0.25;
+  auto rec = S::simplifyMacroSurfaces(m, o, intr);
+  ASSERT_GT(rec->ops.size(), 1000u);
+  EXPECT_EQ(rec->inGeometry, m.topologyHashes().geometry);
+  EXPECT_EQ(rec->inUv, m.topologyHashes().uv);
+  const auto out = S::replayPrefilter(*rec, m, intr);
+  EXPECT_TRUE(out->sharesTopologyWith(*rec->geometry));
+  EXPECT_FALSE(out->albedo.sharesWith(m.albedo));  // collapses: filtered columns of its own
+  EXPECT_TRUE(S::replayPrefilterOnInput(*rec, m, intr)->sharesTopologyWith(*rec->geometry));
+  // Baking-like edits (attributes only) keep the input's topology and its memoized hashes.
+  Mesh rebaked = m;
+  randomAttributes(rebaked, 6);
+  EXPECT_TRUE(rebaked.sharesTopologyWith(m));
+  EXPECT_TRUE(S::replayPrefilter(*rec, rebaked, intr)->sharesTopologyWith(*rec->geometry));
+  // UV edit: same geometry, other corner UVs.
+  Mesh uvEdit = m;
+  {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    TriMesh& om = uvEdit.editOm();
+    for (auto h : om.halfedges()) om.set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+  }
+  const std::string recordBytes = [&] {
+    ByteWriter w;
+    serializeCollapseRecord(*rec, w);
+    return w.bytes();
+  }();
+  const auto edited = S::replayPrefilter(*rec, uvEdit, intr);
+  EXPECT_FALSE(edited->sharesTopologyWith(*rec->geometry));
+  ASSERT_EQ(edited->faceCount(), out->faceCount());
+  EXPECT_EQ(edited->albedo, out->albedo);
+  EXPECT_EQ(edited->sggx, out->sggx);
+  const TriMesh& eo = edited->om();
+  const TriMesh& go = rec->geometry->om();
+  size_t changed = 0;
+  for (auto f : eo.faces()) {
+    auto h = eo.halfedge_handle(f), g = go.halfedge_handle(f);
+    for (int k = 0; k < 3; ++k, h = eo.next_halfedge_handle(h), g = go.next_halfedge_handle(g)) {
+      ASSERT_EQ(eo.to_vertex_handle(h), go.to_vertex_handle(g));
+      ASSERT_EQ(eo.point(eo.to_vertex_handle(h)), go.point(go.to_vertex_handle(g)));
+      const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+      auto ih = uvEdit.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
+      for (uint32_t j = 0; j < src % 3; ++j) ih = uvEdit.om().next_halfedge_handle(ih);
+      ASSERT_EQ(eo.texcoord2D(h), uvEdit.om().texcoord2D(ih));
+      changed += !(eo.texcoord2D(h) == go.texcoord2D(g));
+    }
+  }
+  EXPECT_GT(changed, eo.n_faces());  // the edit reached the output
+  ByteWriter w;
+  serializeCollapseRecord(*rec, w);
+  EXPECT_EQ(w.bytes(), recordBytes);  // the shared record geometry was not written through
 }
 
 TEST(Simplify, BadParams) {
@@ -694,12 +766,12 @@ TEST(Simplify, BadParams) {
   o.resolution = std::nan("");
   EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
   Mesh bad = m;
-  bad.om.set_point(TriMesh::VertexHandle(0), Vec3(std::nan(""), 0, 0));
+  bad.editOm().set_point(TriMesh::VertexHandle(0), Vec3(std::nan(""), 0, 0));
   o.resolution = 1;
   EXPECT_THROW(S::simplifyMacroSurfaces(bad, o, intr), InputError);
   // A deleted (not garbage-collected) face is refused with a located error (OpenMesh's face iterators skip it).
   Mesh holed = m;
-  holed.om.delete_face(TriMesh::FaceHandle(3), false);
+  holed.editOm().delete_face(TriMesh::FaceHandle(3), false);
   try {
     S::simplifyMacroSurfaces(holed, o, intr);
     ADD_FAILURE() << "deleted face accepted";
@@ -713,15 +785,15 @@ TEST(Simplify, BadParams) {
 // collapse cuts a corner); the Lindstrom-Turk constraint keeps each collapse volume-neutral.
 TEST(Simplify, VolumeChangeSphereQemVsVolume) {
   Mesh m = makeSphere(5);
-  const double v0 = signedVolume(m.om);
-  const double r0 = 2.0 * maxEdge(m.om);
+  const double v0 = signedVolume(m.om());
+  const double r0 = 2.0 * maxEdge(m.om());
   double errQ[5] = {}, errV[5] = {};
   for (int pl = 0; pl < 2; ++pl) {
     std::shared_ptr<const Mesh> cur = std::make_shared<Mesh>(m);
     double r = r0;
     for (int level = 1; level <= 4; ++level, r *= 2) {
       auto s = run(*cur, r, pl ? S::Placement::Volume : S::Placement::Qem);
-      const double dv = (signedVolume(s.mesh->om) - v0) / v0;
+      const double dv = (signedVolume(s.mesh->om()) - v0) / v0;
       (pl ? errV : errQ)[level] = dv;
       std::cout << (pl ? "volume" : "qem") << " level " << level << " r " << r << " faces " << s.mesh->faceCount()
                 << " dV/V " << dv << "\n";
@@ -809,7 +881,7 @@ TEST(Simplify, IndependentOfInputEdgeNumbering) {
       ASSERT_EQ(meshBytes(*loaded), bytes);
       Interrupter intr;
       S::Options o;
-      o.resolution = 6.0 * maxEdge(m.om);
+      o.resolution = 6.0 * maxEdge(m.om());
       o.placement = pl;
       auto a = S::simplifyMacroSurfaces(m, o, intr);
       auto b = S::simplifyMacroSurfaces(*loaded, o, intr);

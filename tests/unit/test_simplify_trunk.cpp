@@ -43,11 +43,11 @@ Mesh largestBarkComponent(const Mesh& m) {
   for (size_t i = 0; i < m.materials.size(); ++i)
     if (m.materials[i].name == "bark") bark = int(i);
   EXPECT_GE(bark, 0) << "no 'bark' material";
-  const TriMesh& om = m.om;
+  const TriMesh& om = m.om();
   std::vector<int> comp(om.n_faces(), -1);
   std::vector<size_t> sizes;
   for (auto f0 : om.faces()) {
-    if (comp[f0.idx()] >= 0 || om.property(m.material, f0) != bark) continue;
+    if (comp[f0.idx()] >= 0 || m.material[f0] != bark) continue;
     const int id = int(sizes.size());
     size_t n = 0;
     std::queue<TriMesh::FaceHandle> q;
@@ -56,7 +56,7 @@ Mesh largestBarkComponent(const Mesh& m) {
       auto f = q.front();
       q.pop(), ++n;
       for (auto g : om.ff_range(f))
-        if (comp[g.idx()] < 0 && om.property(m.material, g) == bark) comp[g.idx()] = id, q.push(g);
+        if (comp[g.idx()] < 0 && m.material[g] == bark) comp[g.idx()] = id, q.push(g);
     }
     sizes.push_back(n);
   }
@@ -67,12 +67,12 @@ Mesh largestBarkComponent(const Mesh& m) {
     if (comp[f.idx()] != best) continue;
     std::vector<TriMesh::VertexHandle> vs;
     for (auto v : om.fv_range(f)) {
-      if (!map[v.idx()].is_valid()) map[v.idx()] = out.om.add_vertex(om.point(v));
+      if (!map[v.idx()].is_valid()) map[v.idx()] = out.editOm().add_vertex(om.point(v));
       vs.push_back(map[v.idx()]);
     }
     auto g = out.addTriangle(vs[0], vs[1], vs[2]);
     EXPECT_TRUE(g.is_valid());
-    out.om.property(out.macro, g) = 1;
+    out.macro[g] = 1;
   }
   return out;
 }
@@ -85,7 +85,7 @@ TEST(SimplifyTrunk, VolumeChangeQemVsVolume) {
   auto rm = readMeshFile(lodgraph::test::assetPath("oak_medium/oak_medium.obj"), io::BuildOptions{}, intr);
   Mesh trunk = largestBarkComponent(rm.mesh);
   ASSERT_GT(trunk.faceCount(), 100u);
-  const double v0 = closedVolume(trunk.om);
+  const double v0 = closedVolume(trunk.om());
   ASSERT_GT(v0, 0.0);
   auto [lo, hi] = trunk.bounds();
   std::cout << "trunk: " << trunk.faceCount() << " faces, bbox " << (hi - lo) << ", closed volume " << v0 << "\n";
@@ -101,7 +101,7 @@ TEST(SimplifyTrunk, VolumeChangeQemVsVolume) {
       S::Stats st;
       auto rec = S::simplifyMacroSurfaces(*cur, o, intr, &st);
       auto out = S::replayPrefilter(*rec, *cur, intr);
-      const double dv = (closedVolume(out->om) - v0) / v0;
+      const double dv = (closedVolume(out->om()) - v0) / v0;
       std::cout << (pl ? "volume" : "qem") << " level " << level << " r " << r << " collapses " << st.collapses
                 << " faces " << out->faceCount() << " dV/V " << dv << "\n";
       totalCollapses[pl] += st.collapses;

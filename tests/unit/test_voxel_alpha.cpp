@@ -49,15 +49,15 @@ std::array<float, 3> green(int, int) { return {0.2f, 0.6f, 0.1f}; }
 // Adds the quad a-b-c-d (two triangles a b c, a c d) with corner UVs ua..ud and material mi.
 void addQuad(Mesh& m, OpenMesh::Vec3d a, OpenMesh::Vec3d b, OpenMesh::Vec3d c, OpenMesh::Vec3d d, OpenMesh::Vec2f ua,
              OpenMesh::Vec2f ub, OpenMesh::Vec2f uc, OpenMesh::Vec2f ud, int mi) {
-  TriMesh::VertexHandle v[4] = {m.om.add_vertex(a), m.om.add_vertex(b), m.om.add_vertex(c), m.om.add_vertex(d)};
+  TriMesh::VertexHandle v[4] = {m.editOm().add_vertex(a), m.editOm().add_vertex(b), m.editOm().add_vertex(c), m.editOm().add_vertex(d)};
   const OpenMesh::Vec2f uv[4] = {ua, ub, uc, ud};
   for (auto tri : {std::array<int, 3>{0, 1, 2}, std::array<int, 3>{0, 2, 3}}) {
     auto f = m.addTriangle(v[tri[0]], v[tri[1]], v[tri[2]]);
     ASSERT_TRUE(f.is_valid());
-    m.om.property(m.material, f) = mi;
-    for (auto h : m.om.fh_range(f))
+    m.material[f] = mi;
+    for (auto h : m.om().fh_range(f))
       for (int k = 0; k < 4; ++k)
-        if (m.om.to_vertex_handle(h) == v[k]) m.om.set_texcoord2D(h, uv[k]);
+        if (m.om().to_vertex_handle(h) == v[k]) m.editOm().set_texcoord2D(h, uv[k]);
   }
 }
 

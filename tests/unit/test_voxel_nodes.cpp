@@ -50,16 +50,16 @@ Value val(std::shared_ptr<const T> v) {
 std::shared_ptr<Mesh> crossMesh() {
   auto m = std::make_shared<Mesh>();
   auto quad = [&](OpenMesh::Vec3d a, OpenMesh::Vec3d b, OpenMesh::Vec3d c, OpenMesh::Vec3d d) {
-    auto va = m->om.add_vertex(a), vb = m->om.add_vertex(b), vc = m->om.add_vertex(c), vd = m->om.add_vertex(d);
+    auto va = m->editOm().add_vertex(a), vb = m->editOm().add_vertex(b), vc = m->editOm().add_vertex(c), vd = m->editOm().add_vertex(d);
     m->addTriangle(va, vb, vc);
     m->addTriangle(va, vc, vd);
   };
   quad({0, 0, 0.5}, {4, 0, 0.5}, {4, 4, 0.5}, {0, 4, 0.5});
   quad({2.2, 0, -1}, {2.2, 4, -1}, {2.2, 4, 3}, {2.2, 0, 3});
   m->colorSpace = "lin_rec709";
-  for (auto f : m->om.faces()) {
-    m->om.property(m->albedo, f) = {0.1f * (f.idx() + 1), 0.5f, 0.25f};
-    m->om.property(m->sggx, f) = surfaceSggx(m->om.calc_face_normal(f), 0.2);
+  for (auto f : m->om().faces()) {
+    m->albedo[f] = {0.1f * (f.idx() + 1), 0.5f, 0.25f};
+    m->sggx[f] = surfaceSggx(m->om().calc_face_normal(f), 0.2);
   }
   return m;
 }
@@ -130,7 +130,7 @@ TEST(VoxelNodes, ChainProducesVolumeStatsAndVdb) {
 
   // faces = sub_resolution skips macro faces; faces = select needs the input.
   auto m2 = std::make_shared<Mesh>(*mesh);
-  for (auto f : m2->om.faces()) m2->om.property(m2->macro, f) = f.idx() < 2;
+  for (auto f : m2->om().faces()) m2->macro[f] = f.idx() < 2;
   FakeCtx s;
   s.p = withDefaults(*vt, {{"voxel_size", 0.5}, {"rays", 64}, {"faces", "sub_resolution"}});
   s.in["mesh"] = val<Mesh>(std::shared_ptr<const Mesh>(m2));

@@ -293,9 +293,9 @@ OakHits voxelizedOak(Interrupter& intr) {
   Mesh& mesh = o.mesh;
   auto [lo, hi] = mesh.bounds();
   double ext = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
-  for (auto f : mesh.om.faces()) {
-    mesh.om.property(mesh.albedo, f) = {0.2f, 0.5f, 0.1f};
-    mesh.om.property(mesh.sggx, f) = surfaceSggx(mesh.om.calc_face_normal(f), 0.3);
+  for (auto f : mesh.om().faces()) {
+    mesh.albedo[f] = {0.2f, 0.5f, 0.1f};
+    mesh.sggx[f] = surfaceSggx(mesh.om().calc_face_normal(f), 0.3);
   }
   o.params.voxelSize = ext / 20;
   o.params.rays = 64;
@@ -313,8 +313,8 @@ TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
   VoxelHits& hits = oak.hits;
   // Texture edit: new albedo on every other face.
   Mesh edited = mesh;
-  for (auto f : edited.om.faces())
-    if (f.idx() % 2) edited.om.property(edited.albedo, f) = {0.9f, 0.1f, 0.3f};
+  for (auto f : edited.om().faces())
+    if (f.idx() % 2) edited.albedo[f] = {0.9f, 0.1f, 0.3f};
   AggregateParams ap;
   auto replay = aggregateHits(hits, FaceAttributes::fromMesh(edited), ap, intr);
   auto freshHits = voxelize(buildVoxelSoup(edited, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
@@ -402,7 +402,7 @@ TEST(Voxelize, BadInputThrows) {
   s.triangles[0][1] = 17;
   EXPECT_THROW(voxelize(s, p, intr), InputError);
   Mesh m;
-  auto v0 = m.om.add_vertex({0, 0, 0}), v1 = m.om.add_vertex({1, 0, 0}), v2 = m.om.add_vertex({0, 1, 0});
+  auto v0 = m.editOm().add_vertex({0, 0, 0}), v1 = m.editOm().add_vertex({1, 0, 0}), v2 = m.editOm().add_vertex({0, 1, 0});
   m.addTriangle(v0, v1, v2);
   FaceData cov;
   cov.name = "coverage";
@@ -411,7 +411,7 @@ TEST(Voxelize, BadInputThrows) {
   cov.values = {0.5f, 0.5f};
   EXPECT_THROW(buildVoxelSoup(m, VoxelFaceSelection::All, &cov, nullptr), InputError);
   EXPECT_THROW(buildVoxelSoup(m, VoxelFaceSelection::Select, nullptr, nullptr), InputError);
-  m.om.property(m.macro, *m.om.faces().begin()) = 1;
+  m.macro[*m.om().faces().begin()] = 1;
   EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::SubResolution, nullptr, nullptr).triangles.size(), 0u);
   EXPECT_EQ(buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr).triangles.size(), 1u);
 }
@@ -451,8 +451,8 @@ TEST(Voxelize, DensityFitCacheReusesExactlyTheUnchangedBlocks) {
   EXPECT_TRUE(same(plain, cold));
   // Albedo-only edit: every block loaded, result equal to an uncached aggregation of the edit.
   Mesh edited = mesh;
-  for (auto f : edited.om.faces())
-    if (f.idx() % 2) edited.om.property(edited.albedo, f) = {0.9f, 0.1f, 0.3f};
+  for (auto f : edited.om().faces())
+    if (f.idx() % 2) edited.albedo[f] = {0.9f, 0.1f, 0.3f};
   made = 0;
   auto warm = aggregateHits(hits, FaceAttributes::fromMesh(edited), ap, intr, &cache);
   EXPECT_EQ(made, 0);
@@ -465,7 +465,7 @@ TEST(Voxelize, DensityFitCacheReusesExactlyTheUnchangedBlocks) {
     for (uint32_t k = hits.begin[v]; k < hits.begin[v + 1]; ++k)
       if (hits.faces[k] == face) touched.insert(v / ap.fitBlock);
   Mesh rough = edited;
-  rough.om.property(rough.sggx, OpenMesh::FaceHandle(int(face))) = surfaceSggx(OpenMesh::Vec3d(0, 0, 1), 0.9);
+  rough.sggx[OpenMesh::FaceHandle(int(face))] = surfaceSggx(OpenMesh::Vec3d(0, 0, 1), 0.9);
   made = 0;
   auto r = aggregateHits(hits, FaceAttributes::fromMesh(rough), ap, intr, &cache);
   EXPECT_EQ(size_t(made), touched.size());

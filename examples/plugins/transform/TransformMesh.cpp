@@ -19,14 +19,15 @@ void compute(ComputeContext& c) {
   auto t = c.params().at("translate");
   OpenMesh::Vec3d tr(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
   double ca = std::cos(a), sa = std::sin(a);
-  auto m = std::make_shared<Mesh>(*in);
-  for (auto v : m->om.vertices()) {
-    auto p = m->om.point(v);
-    m->om.set_point(v, OpenMesh::Vec3d(s * (ca * p[0] - sa * p[1]), s * (sa * p[0] + ca * p[1]), s * p[2]) + tr);
+  auto m = std::make_shared<Mesh>(*in);  // shares the input's topology until editOm()
+  TriMesh& om = m->editOm();              // positions change: this mesh gets its own topology
+  for (auto v : om.vertices()) {
+    auto p = om.point(v);
+    om.set_point(v, OpenMesh::Vec3d(s * (ca * p[0] - sa * p[1]), s * (sa * p[0] + ca * p[1]), s * p[2]) + tr);
   }
   double R[3][3] = {{ca, -sa, 0}, {sa, ca, 0}, {0, 0, 1}};
-  for (auto f : m->om.faces()) {
-    Sggx& g = m->om.property(m->sggx, f);
+  for (auto f : om.faces()) {
+    Sggx& g = m->sggx[f];  // per-face attribute column
     double S[3][3] = {{g[kSxx], g[kSxy], g[kSxz]}, {g[kSxy], g[kSyy], g[kSyz]}, {g[kSxz], g[kSyz], g[kSzz]}};
     double RS[3][3] = {}, O[3][3] = {};
     for (int i = 0; i < 3; ++i)

@@ -1,8 +1,14 @@
-// The mesh the stages share: an OpenMesh triangle mesh (half-edge) with per-corner UVs stored on
-// half-edges, and per-face reflectance attributes stored as OpenMesh face properties so that
-// deletion + garbage collection keeps them aligned with the faces.
+// The mesh the stages share: an OpenMesh triangle mesh (half-edge connectivity, positions, per-corner UVs on
+// half-edges) plus per-face reflectance attributes in columns of their own, indexed by face index.
 //
-// Per-face attributes (paper Sec. 4.2: per-triangle diffuse albedo, specular albedo, SGGX matrix):
+// Copy-on-write (topology and attribute columns alike): the OpenMesh part (connectivity, positions, UVs: "topology" below) is held by a
+// shared pointer. Copying a Mesh shares it; om() reads it; editOm() first makes this Mesh's topology its own
+// (copying it if another Mesh shares it). So a stage that only changes per-face attributes (baking, classifying,
+// the prefilter replay) outputs a Mesh that shares its input's topology instead of copying it. A reference
+// returned by editOm() stays valid until this Mesh is copied or assigned (do not mutate through it after that).
+//
+// Per-face attributes (paper Sec. 4.2: per-triangle diffuse albedo, specular albedo, SGGX matrix), one column
+// each, size faceCount() (kept by addTriangle; after adding faces through editOm() call resizeAttributes()):
 //   albedo    RGB diffuse albedo in the working colour space (linear)
 //   specular  RGB specular albedo (linear)
 //   sggx      world-space SGGX matrix, 6 coefficients in Mitsuba 3's order Sxx, Syy, Szz, Sxy, Sxz, Syz
@@ -10,16 +16,20 @@
 //   material  index into Mesh::materials (-1: none)
 //   macro     1 if the face is a macro-surface at the mesh's analysis resolution, 0 otherwise
 //   source    index of the input face this face came from (-1: unknown)
+// OpenMesh's garbage collection does not know these columns: lodgraph code never deletes elements of a Mesh
+// (stages build new meshes instead); a mesh with deleted elements is refused by the stages that care.
 #pragma once
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
 #include "lodgraph/bytes.hpp"
+#include "lodgraph/hash.hpp"
 #include "lodgraph/value.hpp"
 
 namespace lodgraph {
@@ -61,39 +71,109 @@ struct Material {
   bool operator==(const Material&) const = default;
 };
 
+// One per-face attribute column: values indexed by face handle or face index. Copy-on-write like the topology:
+// copies of a column share its values; non-const access first makes them this column's own. So a Mesh copy
+// costs no attribute copy until a column is written, and a stage can pass columns it does not change through.
+// As with editOm(), a pointer or reference from non-const access must not be written through after the column
+// (or its Mesh) has been copied.
+template <class T>
+class FaceColumn {
+ public:
+  FaceColumn() : v_(std::make_shared<std::vector<T>>()) {}
+  T& operator[](TriMesh::FaceHandle f) { return own()[size_t(f.idx())]; }
+  const T& operator[](TriMesh::FaceHandle f) const { return (*v_)[size_t(f.idx())]; }
+  T& operator[](size_t i) { return own()[i]; }
+  const T& operator[](size_t i) const { return (*v_)[i]; }
+  T* data() { return own().data(); }
+  const T* data() const { return v_->data(); }
+  size_t size() const { return v_->size(); }
+  std::vector<T>& values() { return own(); }
+  const std::vector<T>& values() const { return *v_; }
+  // Makes this column share o's values (no copy).
+  void share(const FaceColumn& o) { v_ = o.v_; }
+  bool sharesWith(const FaceColumn& o) const { return v_ == o.v_; }
+  bool operator==(const FaceColumn& o) const { return *v_ == *o.v_; }
+
+ private:
+  std::vector<T>& own() {
+    if (v_.use_count() > 1) v_ = std::make_shared<std::vector<T>>(*v_);
+    return *v_;
+  }
+  std::shared_ptr<std::vector<T>> v_;
+};
+
+// Content hashes of a mesh's topology (XXH3-128), see Mesh::topologyHashes.
+struct TopologyHashes {
+  Hash128 geometry;  // vertex count, positions, face count, the corners (to-vertex ids) of the non-deleted faces
+  Hash128 uv;        // face count, then the per-corner UVs of the non-deleted faces in corner order
+  bool operator==(const TopologyHashes&) const = default;
+};
+// The part of TopologyHashes::geometry before the corners (vertex count, positions, face count), for code
+// that hashes the corners from its own walk (the Simplifier's corner pass).
+void geometryHashHead(Hasher& h, const TriMesh& om);
+
+namespace detail {
+// The shared, copy-on-write part of a Mesh (see the top of this file), with its memoized hashes.
+struct MeshTopology {
+  TriMesh om;
+  mutable std::mutex mutex;
+  mutable bool hashed = false;
+  mutable TopologyHashes hashes;
+  MeshTopology() = default;
+  MeshTopology(const MeshTopology& o) : om(o.om) {}  // the hashes are recomputed on demand
+  MeshTopology& operator=(const MeshTopology&) = delete;
+};
+}  // namespace detail
+
 class Mesh {
  public:
   Mesh();
-  Mesh(const Mesh& o);
-  Mesh& operator=(const Mesh& o);
+  Mesh(const Mesh& o) = default;
+  Mesh& operator=(const Mesh& o) = default;
+  Mesh(Mesh&& o);
+  Mesh& operator=(Mesh&& o);
 
-  TriMesh om;
+  // The topology, read-only (shared with copies of this Mesh).
+  const TriMesh& om() const { return topo_->om; }
+  // The topology, writable: copies it first if another Mesh shares it; drops the memoized hashes.
+  TriMesh& editOm();
+  // Makes this Mesh use o's topology (shared). The attribute columns are not touched: the caller sizes them.
+  void shareTopology(const Mesh& o) { topo_ = o.topo_; }
+  bool sharesTopologyWith(const Mesh& o) const { return topo_ == o.topo_; }
+  // Hashes of the topology, computed on first use and memoized on the (shared) topology; deserializeMesh
+  // computes them while reading. Thread-safe on a const Mesh.
+  TopologyHashes topologyHashes() const;
+
   std::vector<Material> materials;
   std::string colorSpace;  // working colour space of the albedos (e.g. "lin_rec709", "ACEScg")
   std::string sourceName;  // file or node it came from (for messages)
 
-  OpenMesh::FPropHandleT<Rgb> albedo;
-  OpenMesh::FPropHandleT<Rgb> specular;
-  OpenMesh::FPropHandleT<Sggx> sggx;
-  OpenMesh::FPropHandleT<float> coverage;
-  OpenMesh::FPropHandleT<int32_t> material;
-  OpenMesh::FPropHandleT<uint8_t> macro;
-  OpenMesh::FPropHandleT<int32_t> source;
+  FaceColumn<Rgb> albedo;
+  FaceColumn<Rgb> specular;
+  FaceColumn<Sggx> sggx;
+  FaceColumn<float> coverage;
+  FaceColumn<int32_t> material;
+  FaceColumn<uint8_t> macro;
+  FaceColumn<int32_t> source;
 
-  size_t faceCount() const { return om.n_faces(); }
-  size_t vertexCount() const { return om.n_vertices(); }
+  size_t faceCount() const { return om().n_faces(); }
+  size_t vertexCount() const { return om().n_vertices(); }
   // Adds a triangle with default attributes; returns the face handle (invalid if OpenMesh refused
   // it as non-manifold: the caller must handle that, see nodes/io/ for the splitting policy).
   TriMesh::FaceHandle addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHandle b, TriMesh::VertexHandle c);
   void setDefaultAttributes(TriMesh::FaceHandle f);
+  // Resizes every attribute column to faceCount(): new faces get the default attributes (source = own index).
+  void resizeAttributes();
+  // Every attribute column has faceCount() entries (serializeMesh throws std::logic_error otherwise).
+  bool attributesConsistent() const;
   double faceArea(TriMesh::FaceHandle f) const;
   // Axis-aligned bounds of the vertices (min, max). Empty mesh: both zero.
   std::pair<OpenMesh::Vec3d, OpenMesh::Vec3d> bounds() const;
   size_t memoryBytes() const;
 
  private:
-  void addProperties();
-  void bindProperties();
+  std::shared_ptr<detail::MeshTopology> topo_;
+  friend std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r);
 };
 
 // Isotropic surface SGGX for a normal n and GGX roughness alpha: S = n nᵀ + α² (I − n nᵀ), plus eps·I.
