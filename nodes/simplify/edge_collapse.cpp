@@ -1325,8 +1325,8 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   out->materials = attributed.materials;
   out->colorSpace = attributed.colorSpace;
   out->sourceName = attributed.sourceName;
-  out->macro = geo.macro;
-  out->source = geo.source;
+  out->macro.share(geo.macro);  // carried unchanged: shared, not copied
+  out->source.share(geo.source);
   const size_t nfo = geo.om().n_faces();
   // No collapse (every output face is the input face of the same index, as on the sub-resolution-only levels of
   // a tree): the output's attributes are the input's, so its columns share them (copy-on-write, no copy).

@@ -141,16 +141,21 @@ TEST(Data, MeshCopySharesTopologyUntilEdited) {
   const TriMesh* where = &b.om();
   b.editOm().set_point(v0, {1, 2, 3});
   EXPECT_EQ(&b.om(), where);
-  // Columns are copy-on-write too: a copy shares them until written.
+  // Columns: a Mesh copy copies them (its own, safe to access from many threads); share() shares without a
+  // copy, and the first non-const access of a shared column makes its values its own.
   Mesh d = a;
+  EXPECT_FALSE(d.albedo.sharesWith(a.albedo));
+  EXPECT_EQ(d.albedo, a.albedo);
+  d.albedo.share(a.albedo), d.sggx.share(a.sggx);
+  EXPECT_TRUE(d.albedo.sharesWith(a.albedo));
+  const Mesh& cd = d;
+  (void)cd.albedo[size_t(0)];  // const reads never unshare
   EXPECT_TRUE(d.albedo.sharesWith(a.albedo));
   d.albedo[TriMesh::FaceHandle(1)] = {0.5f, 0.5f, 0.5f};
   EXPECT_FALSE(d.albedo.sharesWith(a.albedo));
   EXPECT_TRUE(d.sggx.sharesWith(a.sggx));
   EXPECT_EQ(a.albedo[TriMesh::FaceHandle(1)], (Rgb{0.1f, 0.2f, 0.3f}));
-  const Mesh& cd = d;
-  (void)cd.sggx[size_t(0)];  // const reads never unshare
-  EXPECT_TRUE(d.sggx.sharesWith(a.sggx));
+  EXPECT_EQ(d.albedo[TriMesh::FaceHandle(1)], (Rgb{0.5f, 0.5f, 0.5f}));
   // A moved-from mesh stays a valid (equal) mesh; assignment shares.
   Mesh c = std::move(b);
   EXPECT_EQ(c.om().point(v0), OpenMesh::Vec3d(1, 2, 3));

@@ -682,11 +682,11 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   EXPECT_TRUE(out->sggx.sharesWith(m.sggx));
   EXPECT_TRUE(out->material.sharesWith(m.material));
   {
-    Mesh written = *out;
     const Rgb before = m.albedo[size_t(0)];
-    written.albedo[size_t(0)] = {9.f, 9.f, 9.f};
-    EXPECT_EQ(m.albedo[size_t(0)], before);
+    m.albedo[size_t(0)] = {9.f, 9.f, 9.f};  // the input's column makes its values its own first
+    EXPECT_FALSE(out->albedo.sharesWith(m.albedo));
     EXPECT_EQ(out->albedo[size_t(0)], before);
+    m.albedo[size_t(0)] = before;
   }
   for (auto F : m.om().faces()) {
     const auto f = TriMesh::FaceHandle(rec->faceMap[F.idx()]);

@@ -1,7 +1,7 @@
 // The mesh the stages share: an OpenMesh triangle mesh (half-edge connectivity, positions, per-corner UVs on
 // half-edges) plus per-face reflectance attributes in columns of their own, indexed by face index.
 //
-// Copy-on-write (topology and attribute columns alike): the OpenMesh part (connectivity, positions, UVs: "topology" below) is held by a
+// Copy-on-write topology: the OpenMesh part (connectivity, positions, UVs: "topology" below) is held by a
 // shared pointer. Copying a Mesh shares it; om() reads it; editOm() first makes this Mesh's topology its own
 // (copying it if another Mesh shares it). So a stage that only changes per-face attributes (baking, classifying,
 // the prefilter replay) outputs a Mesh that shares its input's topology instead of copying it. A reference
@@ -71,15 +71,20 @@ struct Material {
   bool operator==(const Material&) const = default;
 };
 
-// One per-face attribute column: values indexed by face handle or face index. Copy-on-write like the topology:
-// copies of a column share its values; non-const access first makes them this column's own. So a Mesh copy
-// costs no attribute copy until a column is written, and a stage can pass columns it does not change through.
-// As with editOm(), a pointer or reference from non-const access must not be written through after the column
-// (or its Mesh) has been copied.
+// One per-face attribute column: values indexed by face handle or face index. Copying a column copies its
+// values (so every Mesh a stage copies and writes owns its columns: writes and even non-const reads from many
+// threads at once are safe). share() makes a column use another's values without a copy (the prefilter replay
+// passes unchanged attributes through this way); a shared column makes its values its own on the first
+// non-const access. Do not access a shared column non-const from several threads at once.
 template <class T>
 class FaceColumn {
  public:
   FaceColumn() : v_(std::make_shared<std::vector<T>>()) {}
+  FaceColumn(const FaceColumn& o) : v_(std::make_shared<std::vector<T>>(*o.v_)) {}
+  FaceColumn& operator=(const FaceColumn& o) {
+    if (this != &o) v_ = std::make_shared<std::vector<T>>(*o.v_);
+    return *this;
+  }
   T& operator[](TriMesh::FaceHandle f) { return own()[size_t(f.idx())]; }
   const T& operator[](TriMesh::FaceHandle f) const { return (*v_)[size_t(f.idx())]; }
   T& operator[](size_t i) { return own()[i]; }
