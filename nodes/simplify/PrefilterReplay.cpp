@@ -19,7 +19,10 @@ NodeType makePrefilterReplayNodeType() {
       "6 world-space SGGX coefficients) of the attributed input mesh of that level, applying the stored eq. 4.11 "
       "weights collapse by collapse (Loubet & Neyret 2017, Sec. 4.3, eq. 4.12). Output: the simplified geometry "
       "with pre-filtered attributes, materials and per-corner UVs from the attributed mesh. The attributed mesh "
-      "must have exactly the geometry that was simplified (checked by hash; InputError otherwise).";
+      "must have exactly the geometry that was simplified (checked by hash, memoized on the mesh's topology; InputError "
+      "otherwise). Cost O(record entries + output faces): the output shares the record's geometry (copy-on-write; "
+      "its own copy only if the attributed mesh's corner UVs differ from the simplified mesh's), and with no "
+      "collapse it also shares the input's attribute columns.";
   t.inputs = {{"record", "CollapseRecord", "Collapse record from Simplify."},
               {"mesh", "Mesh",
                "The attributed input mesh of this level (e.g. from baking, or the previous level's replay), same "
