@@ -38,37 +38,39 @@ TriMesh& Mesh::editOm() {
   return topo_->om;
 }
 
-void geometryHashHead(Hasher& h, const TriMesh& om) {
-  h.add(uint64_t(om.n_vertices()));
-  if (om.n_vertices()) h.addRaw(om.points(), om.n_vertices() * sizeof(OpenMesh::Vec3d));
-  h.add(uint64_t(om.n_faces()));
+TopologyHasher::TopologyHasher(size_t vertexCount, const OpenMesh::Vec3d* positions, size_t faceCount) {
+  g_.add(uint64_t(vertexCount));
+  if (vertexCount) g_.addRaw(positions, vertexCount * sizeof(OpenMesh::Vec3d));
+  g_.add(uint64_t(faceCount));
+  u_.add(uint64_t(faceCount));
+}
+
+// Chunks: XXH3 streaming gives the same digest as one addRaw of the whole corner array.
+void TopologyHasher::flush() {
+  g_.addRaw(idx_, n_ * sizeof(uint32_t));
+  u_.addRaw(uv_, n_ * sizeof(OpenMesh::Vec2f));
+  n_ = 0;
+}
+
+TopologyHashes TopologyHasher::digest() {
+  if (n_) flush();
+  return {g_.digest(), u_.digest()};
 }
 
 namespace {
-// Both hashes from one walk over the faces; corners and UVs streamed in chunks (XXH3 streaming gives the
-// same digest as one addRaw of the whole array).
 TopologyHashes computeTopologyHashes(const TriMesh& om) {
-  Hasher g, u;
-  geometryHashHead(g, om);
-  u.add(uint64_t(om.n_faces()));
+  TopologyHasher th(om.n_vertices(), om.points(), om.n_faces());
   const OpenMesh::Vec2f* tc = om.htexcoords2D();
   const auto* fst = om.property(om.face_status_pph()).data_vector().data();
-  constexpr size_t kChunk = 3 * 1024;
-  uint32_t idx[kChunk];
-  OpenMesh::Vec2f uv[kChunk];
-  size_t n = 0;
   for (size_t f = 0, nf = om.n_faces(); f < nf; ++f) {
     if (fst[f].deleted()) continue;
     TriMesh::HalfedgeHandle he = om.halfedge_handle(TriMesh::FaceHandle(int(f)));
     for (int k = 0; k < 3; ++k) {
-      uv[n] = tc[he.idx()];
-      idx[n++] = uint32_t(om.to_vertex_handle(he).idx());
+      th.corner(uint32_t(om.to_vertex_handle(he).idx()), tc[he.idx()]);
       he = om.next_halfedge_handle(he);
     }
-    if (n == kChunk) g.addRaw(idx, n * 4), u.addRaw(uv, n * sizeof(OpenMesh::Vec2f)), n = 0;
   }
-  if (n) g.addRaw(idx, n * 4), u.addRaw(uv, n * sizeof(OpenMesh::Vec2f));
-  return {g.digest(), u.digest()};
+  return th.digest();
 }
 }  // namespace
 
@@ -252,16 +254,8 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   m->coverage.values().resize(nf), m->material.values().resize(nf), m->macro.values().resize(nf);
   m->source.values().resize(nf);
   // The topology hashes from the stream (the faces are re-added with the same corner order and UVs).
-  // Same bytes as computeTopologyHashes over the finished mesh (geometryHashHead: the face count is nf then).
-  Hasher gh, uh;
-  gh.add(uint64_t(nv));
-  if (nv) gh.addRaw(om.points(), nv * sizeof(OpenMesh::Vec3d));
-  gh.add(uint64_t(nf));
-  uh.add(uint64_t(nf));
-  constexpr size_t kChunk = 3 * 1024;
-  std::vector<uint32_t> cIdx(kChunk);
-  std::vector<OpenMesh::Vec2f> cUv(kChunk);
-  size_t nc = 0;
+  // The topology hashes from the stream: the faces are re-added with the same corners, corner order and UVs.
+  TopologyHasher th(nv, om.points(), nf);
   for (uint64_t i = 0; i < nf; ++i) {
     uint32_t idx[3];
     OpenMesh::Vec2f uv[3];
@@ -300,11 +294,9 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
     m->material[f] = r.pod<int32_t>();
     m->macro[f] = r.u8();
     m->source[f] = r.pod<int32_t>();
-    for (int k = 0; k < 3; ++k) cIdx[nc] = idx[k], cUv[nc++] = uv[k];
-    if (nc == kChunk) gh.addRaw(cIdx.data(), nc * 4), uh.addRaw(cUv.data(), nc * sizeof(OpenMesh::Vec2f)), nc = 0;
+    for (int k = 0; k < 3; ++k) th.corner(idx[k], uv[k]);
   }
-  if (nc) gh.addRaw(cIdx.data(), nc * 4), uh.addRaw(cUv.data(), nc * sizeof(OpenMesh::Vec2f));
-  m->topo_->hashes = {gh.digest(), uh.digest()};
+  m->topo_->hashes = th.digest();
   m->topo_->hashed = true;
   return m;
 }

@@ -528,13 +528,9 @@ class Simplifier {
     faceAlive_.assign(nf, 1);
     enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4, kInF1 = 8 };
     std::vector<uint8_t> vs(nv, 0);
-    // rec.inUv (= in.topologyHashes().uv) from the same pass: the corner UVs streamed in chunks.
+    // rec.inGeometry and rec.inUv (= in.topologyHashes()) from the same pass (no deleted faces: checked).
     const OpenMesh::Vec2f* itc = iom_.htexcoords2D();
-    Hasher uvHash;
-    uvHash.add(uint64_t(nf));
-    constexpr size_t kUvChunk = 3 * 1024;
-    OpenMesh::Vec2f uvBuf[kUvChunk];
-    size_t nUv = 0;
+    TopologyHasher th(nv, iom_.points(), nf);
     for (size_t f = 0; f < nf; ++f) {
       HH h = iom_.halfedge_handle(FH(int(f)));
       const uint8_t lockAll = macro[f] ? 0 : kLocked;
@@ -543,22 +539,15 @@ class Simplifier {
       for (uint32_t k = 0; k < 3; ++k) {
         const uint32_t v = uint32_t(iom_.to_vertex_handle(h).idx());
         gfv_[3 * f + k] = v;
-        uvBuf[nUv++] = itc[h.idx()];
+        th.corner(v, itc[h.idx()]);
         vs[v] |= kHasFace | lockAll;
         if (!iom_.face_handle(iom_.opposite_halfedge_handle(h)).is_valid()) vs[v] |= kLocked, vs[prevV] |= kLocked;
         prevV = v;
         h = iom_.next_halfedge_handle(h);
       }
-      if (nUv == kUvChunk) uvHash.addRaw(uvBuf, nUv * sizeof(OpenMesh::Vec2f)), nUv = 0;
     }
-    if (nUv) uvHash.addRaw(uvBuf, nUv * sizeof(OpenMesh::Vec2f));
-    rec_.inUv = uvHash.digest();
-    {  // geometryHash(in) from these corners (no deleted faces: checked), without a second OpenMesh walk
-      Hasher h;
-      geometryHashHead(h, iom_);
-      if (nf) h.addRaw(gfv_.data(), gfv_.size() * sizeof(uint32_t));  // XXH3 streaming: same digest as the chunks
-      rec_.inGeometry = h.digest();
-    }
+    const TopologyHashes hashes = th.digest();
+    rec_.inGeometry = hashes.geometry, rec_.inUv = hashes.uv;
     for (size_t v = 0; v < nv; ++v) {
       if (!(vs[v] & kHasFace)) vs[v] |= kLocked;
       (vs[v] & kLocked ? st_.lockedVertices : st_.freeVertices)++;
@@ -1180,7 +1169,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   auto rec = std::make_shared<CollapseRecord>();
   rec->inVertices = uint32_t(iom.n_vertices());
   rec->inFaces = uint32_t(iom.n_faces());
-  // rec->inGeometry (= geometryHash(in)) is computed by the Simplifier from its corner pass.
+  // rec->inGeometry and rec->inUv (= in.topologyHashes()) are computed by the Simplifier from its corner pass.
   rec->resolution = opt.resolution;
 
   Simplifier s(in, opt, st, intr, *rec, inlineAttrs);
