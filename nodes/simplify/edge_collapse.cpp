@@ -54,7 +54,39 @@ using EH = TriMesh::EdgeHandle;
 size_t CollapseRecord::memoryBytes() const {
   return sizeof(*this) + ops.size() * sizeof(CollapseOp) + entryFace.size() * 4 + entryWeight.size() * 4 +
          (vertexMap.size() + faceMap.size() + outFaceSource.size() + outCornerSource.size()) * 4 +
-         (geometry ? geometry->memoryBytes() : 0);
+         (geometry ? geometry->memoryBytes() : 0) + (plan ? plan->memoryBytes() : 0);
+}
+
+size_t ReplayPlan::memoryBytes() const {
+  return sizeof(*this) + (rowFace.size() + entryRow.size()) * 4 + segments.size() * sizeof(Segment);
+}
+
+std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec) {
+  auto plan = std::make_shared<ReplayPlan>();
+  constexpr uint32_t kNoRow = 0xffffffffu;
+  std::vector<uint32_t> row(rec.entryFace.empty() ? 0 : rec.inFaces, kNoRow);  // input face -> row
+  plan->entryRow.resize(rec.entryFace.size());
+  for (size_t i = 0; i < rec.entryFace.size(); ++i) {
+    const uint32_t F = rec.entryFace[i];
+    if (row[F] == kNoRow) row[F] = uint32_t(plan->rowFace.size()), plan->rowFace.push_back(F);
+    plan->entryRow[i] = row[F];
+  }
+  const size_t nfo = rec.outFaceSource.size();
+  bool identity = rec.ops.empty() && nfo == rec.inFaces;
+  auto& seg = plan->segments;
+  for (size_t f = 0; f < nfo; ++f) {
+    const uint32_t F = rec.outFaceSource[f];
+    identity = identity && F == f;
+    if (!row.empty() && row[F] != kNoRow) {
+      seg.push_back({F, 0, row[F]});
+    } else if (!seg.empty() && seg.back().len > 0 && seg.back().in + seg.back().len == F) {
+      ++seg.back().len;
+    } else {
+      seg.push_back({F, 1, 0});
+    }
+  }
+  plan->identity = identity;
+  return plan;
 }
 
 void serializeCollapseRecord(const CollapseRecord& r, ByteWriter& w) {
@@ -110,6 +142,7 @@ std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& rd) 
     if (f >= r->inFaces) throw bad("output face source out of range");
   for (auto c : r->outCornerSource)
     if (c >= 3ull * r->inFaces) throw bad("output corner source out of range");
+  r->plan = buildReplayPlan(*r);
   return r;
 }
 
@@ -153,19 +186,17 @@ std::vector<double> gatherAttributes(const Mesh& m) {
   return a;
 }
 
-namespace {
 // eq. 4.12 for one collapse: e = Σ_L c_k x_k (the c_k renormalised to sum 1), then x_g ← a_g x_g + (1 − a_g) e
-// for g in G. `row(face)` gives the face's attribute row (the face id itself, or a replay slot).
-template <class Row>
-void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, double* attrs, Row row) {
+// for g in G. rows[entry] is the entry's attribute row (its face id itself, or a replay row).
+void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, const uint32_t* rows, double* attrs) {
   if (op.nG == 0) return;
   double e[kChannels] = {};
   double csum = 0;
-  const uint32_t* face = rec.entryFace.data() + op.first;
+  const uint32_t* row = rows + op.first;
   const float* wt = rec.entryWeight.data() + op.first;
   for (uint32_t k = 0; k < op.nL; ++k) {
     const double c = wt[k];
-    const double* s = attrs + size_t(row(face[k])) * kChannels;
+    const double* s = attrs + size_t(row[k]) * kChannels;
     csum += c;
     for (int q = 0; q < kChannels; ++q) e[q] += c * s[q];
   }
@@ -173,14 +204,13 @@ void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, double* attrs,
   for (int q = 0; q < kChannels; ++q) e[q] *= inv;
   for (uint32_t g = op.nL; g < op.nL + op.nG; ++g) {
     const double a = wt[g], b = 1.0 - a;
-    double* d = attrs + size_t(row(face[g])) * kChannels;
+    double* d = attrs + size_t(row[g]) * kChannels;
     for (int q = 0; q < kChannels; ++q) d[q] = a * d[q] + b * e[q];
   }
 }
-}  // namespace
 
 void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
-  applyOpRows(rec, op, attrs, [](uint32_t f) { return f; });
+  applyOpRows(rec, op, rec.entryFace.data(), attrs);
 }
 
 bool prefilterWeights(const double* A, const double* Ap, size_t n, CompactWeights& out) {
@@ -1259,6 +1289,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();
   rec->geometry = std::move(geo);
+  rec->plan = buildReplayPlan(*rec);
   return rec;
 }
 
@@ -1279,34 +1310,30 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
 // mesh's UVs on its corners (outCornerSource); otherwise the record's corners already hold these very UVs
 // (simplifyMacroSurfaces copied them from the same input corners).
 std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed, bool ownUVs, Interrupter& intr) {
+  std::shared_ptr<const ReplayPlan> built;
+  const ReplayPlan& plan = rec.plan ? *rec.plan : *(built = buildReplayPlan(rec));
   const Rgb* ial = attributed.albedo.data();
   const Rgb* isp = attributed.specular.data();
   const Sggx* isg = attributed.sggx.data();
   const float* icov = attributed.coverage.data();
   const int32_t* imat = attributed.material.data();
-  // Only the faces named by the log are filtered: they get a dense slot (in order of first use: the rows a
-  // collapse touches are then mostly near each other) and the same arithmetic as applyOp; every other face keeps
-  // its input attributes (a float -> double -> float round trip is exact, so this equals filtering all faces).
-  // Cost O(entries) + O(output faces).
-  constexpr uint32_t kNoSlot = 0xffffffffu;
-  std::vector<uint32_t> slot(rec.entryFace.empty() ? 0 : rec.inFaces, kNoSlot);  // none: no face is filtered
-  std::vector<double> attrs;
-  attrs.reserve(std::min<size_t>(rec.entryFace.size(), rec.inFaces) * kChannels);
-  for (uint32_t F : rec.entryFace) {
-    if (slot[F] != kNoSlot) continue;
-    slot[F] = uint32_t(attrs.size() / kChannels);
+  // Only the faces named by the log are filtered (plan rows, in order of first use) with the same arithmetic as
+  // applyOp; every other face keeps its input attributes (a float -> double -> float round trip is exact, so
+  // this equals filtering all faces). Cost O(entries) + O(output faces).
+  std::vector<double> attrs(plan.rowFace.size() * kChannels);
+  for (size_t r = 0; r < plan.rowFace.size(); ++r) {
+    const uint32_t F = plan.rowFace[r];
+    double* d = &attrs[r * kChannels];
     const Rgb& al = ial[F];
     const Rgb& sp = isp[F];
     const Sggx& sg = isg[F];
-    for (int c = 0; c < 3; ++c) attrs.push_back(al[c]);
-    for (int c = 0; c < 3; ++c) attrs.push_back(sp[c]);
-    attrs.push_back(icov[F]);
-    for (int c = 0; c < 6; ++c) attrs.push_back(sg[c]);
+    for (int c = 0; c < 3; ++c) d[c] = al[c], d[3 + c] = sp[c];
+    d[6] = icov[F];
+    for (int c = 0; c < 6; ++c) d[7 + c] = sg[c];
   }
   for (size_t i = 0; i < rec.ops.size(); ++i) {
     if ((i & 16383) == 16383) intr.checkpoint(float(i) / float(rec.ops.size()));
-    const CollapseOp& op = rec.ops[i];
-    applyOpRows(rec, op, attrs.data(), [&](uint32_t f) { return slot[f]; });  // addressed through the slots
+    applyOpRows(rec, rec.ops[i], plan.entryRow.data(), attrs.data());
   }
   const Mesh& geo = *rec.geometry;
   auto out = std::make_shared<Mesh>();
@@ -1317,34 +1344,36 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   out->macro.share(geo.macro);  // carried unchanged: shared, not copied
   out->source.share(geo.source);
   const size_t nfo = geo.om().n_faces();
-  // No collapse (every output face is the input face of the same index, as on the sub-resolution-only levels of
-  // a tree): the output's attributes are the input's, so its columns share them (copy-on-write, no copy).
-  bool identity = rec.ops.empty() && nfo == rec.inFaces;
-  for (size_t f = 0; identity && f < nfo; ++f) identity = rec.outFaceSource[f] == f;
-  if (identity) {
+  if (plan.identity) {
+    // No collapse (every output face is the input face of the same index, as on the sub-resolution-only levels
+    // of a tree): the output's attributes are the input's, so its columns share them (copy-on-write, no copy).
     out->albedo.share(attributed.albedo), out->specular.share(attributed.specular), out->sggx.share(attributed.sggx);
     out->coverage.share(attributed.coverage), out->material.share(attributed.material);
   } else {
-    // The columns are appended to (reserve + push_back): no zero-fill before the writes.
+    // The columns are appended to (reserve, then whole runs copied / filtered rows pushed): no zero-fill before
+    // the writes.
     auto& oal = out->albedo.values();
     auto& osp = out->specular.values();
     auto& osg = out->sggx.values();
     auto& ocov = out->coverage.values();
     auto& omat = out->material.values();
     oal.reserve(nfo), osp.reserve(nfo), osg.reserve(nfo), ocov.reserve(nfo), omat.reserve(nfo);
-    for (size_t f = 0; f < nfo; ++f) {
-      const uint32_t F = rec.outFaceSource[f];
-      if (slot.empty() || slot[F] == kNoSlot) {
-        oal.push_back(ial[F]), osp.push_back(isp[F]), osg.push_back(isg[F]), ocov.push_back(icov[F]);
-      } else {
-        const double* d = &attrs[size_t(slot[F]) * kChannels];
-        oal.push_back({float(d[0]), float(d[1]), float(d[2])});
-        osp.push_back({float(d[3]), float(d[4]), float(d[5])});
-        ocov.push_back(float(d[6]));
-        osg.push_back({float(d[7]), float(d[8]), float(d[9]), float(d[10]), float(d[11]), float(d[12])});
+    for (const ReplayPlan::Segment& s : plan.segments) {
+      const uint32_t F = s.in;
+      if (s.len > 0) {
+        oal.insert(oal.end(), ial + F, ial + F + s.len), osp.insert(osp.end(), isp + F, isp + F + s.len);
+        osg.insert(osg.end(), isg + F, isg + F + s.len), ocov.insert(ocov.end(), icov + F, icov + F + s.len);
+        omat.insert(omat.end(), imat + F, imat + F + s.len);
+        continue;
       }
+      const double* d = &attrs[size_t(s.row) * kChannels];
+      oal.push_back({float(d[0]), float(d[1]), float(d[2])});
+      osp.push_back({float(d[3]), float(d[4]), float(d[5])});
+      ocov.push_back(float(d[6]));
+      osg.push_back({float(d[7]), float(d[8]), float(d[9]), float(d[10]), float(d[11]), float(d[12])});
       omat.push_back(imat[F]);
     }
+    if (oal.size() != nfo) throw ComputeError("PrefilterReplay: replay plan does not cover the output faces");
   }
   if (ownUVs) {
     const TriMesh& iom = attributed.om();

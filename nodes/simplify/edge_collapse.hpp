@@ -55,6 +55,24 @@ struct CollapseOp {
 };
 static_assert(sizeof(CollapseOp) == 48, "CollapseOp must have no implicit padding (serialized raw)");
 
+// How a replay runs a record (derived from the record alone, never serialized; built once when the record is
+// made or loaded, see buildReplayPlan). Faces named by the log get a dense row in order of first use (the rows
+// a collapse touches are then mostly near each other); the ops address the rows directly; the output is written
+// as segments in output-face order: a run of unfiltered faces copied from consecutive input faces, or one
+// filtered face from its row.
+struct ReplayPlan {
+  std::vector<uint32_t> rowFace;   // row -> input face (first-use order of entryFace)
+  std::vector<uint32_t> entryRow;  // entry -> row (parallel to entryFace)
+  struct Segment {
+    uint32_t in;   // first input face of the run / the filtered face
+    uint32_t len;  // run length; 0: one filtered face, whose row is `row`
+    uint32_t row;
+  };
+  std::vector<Segment> segments;  // cover the output faces in order
+  bool identity = false;          // no collapse and output face f = input face f: the output is the input's
+  size_t memoryBytes() const;
+};
+
 struct CollapseRecord {
   uint32_t inVertices = 0, inFaces = 0;
   Hash128 inGeometry;  // TopologyHashes::geometry of the input: positions + face corners (replay checks it)
@@ -69,8 +87,12 @@ struct CollapseRecord {
   std::vector<uint32_t> outCornerSource;  // output corner 3f+k -> input corner 3F+k' (k from halfedge_handle)
   std::shared_ptr<const Mesh> geometry;   // simplified geometry, default reflectance, macro/source carried; the
                                           // replay's output shares its topology (Mesh copy-on-write)
+  std::shared_ptr<const ReplayPlan> plan;  // derived (buildReplayPlan); null: the replay builds one itself
   size_t memoryBytes() const;
 };
+
+// The replay plan of `rec` (ops, entries and outFaceSource must be final). O(entries + output faces).
+std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec);
 
 void serializeCollapseRecord(const CollapseRecord& r, ByteWriter& w);
 std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& r);
@@ -97,6 +119,9 @@ constexpr int kChannels = 13;
 // Reads / writes the kChannels filtered attributes of every face (index order).
 std::vector<double> gatherAttributes(const Mesh& m);
 void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs);
+// applyOp with the entries' faces addressed through `rows` (parallel to rec.entryFace: the attribute row of each
+// entry; rec.entryFace itself for rows indexed by face).
+void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, const uint32_t* rows, double* attrs);
 
 // Eq. 4.11 in compact form: from the areas before (A) and after (A', 0 for collapsed faces) of the N
 // faces of M, the L faces with positive excess get c_k, the G faces get a_j. Returns false (no mixing
