@@ -403,10 +403,10 @@ class EdgeHeap {
 };
 
 // Per-vertex sums over the incident faces f = (v, u, w) (counter-clockwise from v), coordinates relative
-// to a fixed origin: D = sum det(v, u, w), N = sum (u-v)x(w-v), X = sum u x w, E = sum (u - w),
-// A = sum |N_f|. They give the Lindstrom-Turk volume constraint of an edge in O(1) (see place()).
+// to a fixed origin: D = sum det(v, u, w), N = sum (u-v)x(w-v), X = sum u x w, E = sum (u - w).
+// They give the Lindstrom-Turk volume constraint of an edge in O(1) (see place()).
 struct VolumeSums {
-  double D = 0, A = 0;
+  double D = 0;
   Vec3 N{0, 0, 0}, X{0, 0, 0}, E{0, 0, 0};
 };
 
@@ -414,8 +414,8 @@ struct VolumeSums {
 // machinery, which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and
 // comes from corner k+2 (the corner order of the input's halfedge_handle(f), so output corners keep the
 // input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). It holds the active region
-// only (free vertices, their neighbours, the faces touching them), with local vertex / face / edge ids in
-// input order. Edge ids are numbered by the edge's first corner in face order (face index, then corner k of
+// only (free vertices, their neighbours, the faces touching them), with local face ids in input order, vertex
+// ids in order of first use by those faces. Edge ids are numbered by the edge's first corner in face order (face index, then corner k of
 // the face's corner order), and that corner's halfedge represents the edge: the tie break and the collapse
 // direction then depend only on the face list, not on how the input kernel numbered its edges (a mesh read
 // from a file and the same mesh loaded from the cache, whose edge numbering differs, give the same bytes).
@@ -504,7 +504,8 @@ class Simplifier {
         }
         if (c != heap_.key(e)) {
           heap_.set(e, c);
-          continue;
+          if (heap_.top() != e) continue;
+          ++st_.heapPops;  // still the minimum: taken now, as the next pop would (the same count)
         }
       }
       const double cost = heap_.key(e);
@@ -540,8 +541,8 @@ class Simplifier {
   }
 
   // The loop works on the active region only: the free vertices and their neighbours (V1), every face
-  // touching V1 (F1) and the corners of F1, renumbered in input order (local ids; edges by their first corner,
-  // see above). Nothing outside can change or matter: a face with no V1 corner has three
+  // touching V1 (F1) and the corners of F1, renumbered (local ids: faces in input order, vertices in order of first
+  // use by those faces, edges by their first corner, see above). Nothing outside can change or matter: a face with no V1 corner has three
   // locked corners, is never deleted nor moved, and its edges are never collapsible; the neighbours of a
   // free vertex stay in V1 after any collapse; every one-ring the loop reads for a decision (those of the
   // free vertices and of their neighbours) is complete in F1 (corners of F1 outside V1 have partial lists:
@@ -556,7 +557,7 @@ class Simplifier {
     // outgoing boundary halfedge exists then, and a non-manifold vertex has at least two) or has no face.
     gfv_.resize(3 * nf);
     faceAlive_.assign(nf, 1);
-    enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4, kInF1 = 8 };
+    enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4 };
     std::vector<uint8_t> vs(nv, 0);
     // rec.inGeometry and rec.inUv (= in.topologyHashes()) from the same pass (no deleted faces: checked).
     const OpenMesh::Vec2f* itc = iom_.htexcoords2D();
@@ -586,16 +587,19 @@ class Simplifier {
       const uint32_t* c = &gfv_[3 * f];
       if (!(vs[c[0]] & vs[c[1]] & vs[c[2]] & kLocked)) vs[c[0]] |= kActive, vs[c[1]] |= kActive, vs[c[2]] |= kActive;
     }
+    // Local vertex ids in order of first use by the F1 faces (not input order): a face's corners and a vertex's
+    // neighbours then mostly sit close together in the per-vertex arrays, whatever the input's vertex order.
+    // Nothing the loop decides depends on the vertex numbering (edge ids and every walk follow face order; the
+    // results are written back in input ids), so this changes no output byte.
     gF_.reserve(nf), gV_.reserve(nv);  // untouched capacity costs no page faults
+    vLocal_.assign(nv, kNone);
     for (size_t f = 0; f < nf; ++f) {
       const uint32_t* c = &gfv_[3 * f];
       if (!((vs[c[0]] | vs[c[1]] | vs[c[2]]) & kActive)) continue;
       gF_.push_back(uint32_t(f));
-      for (uint32_t k = 0; k < 3; ++k) vs[c[k]] |= kInF1;
+      for (uint32_t k = 0; k < 3; ++k)
+        if (vLocal_[c[k]] == kNone) vLocal_[c[k]] = uint32_t(gV_.size()), gV_.push_back(c[k]);
     }
-    vLocal_.assign(nv, kNone);
-    for (size_t v = 0; v < nv; ++v)
-      if (vs[v] & kInF1) vLocal_[v] = uint32_t(gV_.size()), gV_.push_back(uint32_t(v));
     const size_t nl = gV_.size(), nfl = gF_.size();
     // Local structure: corners, opposite halfedges (kNone: boundary, or outside F1, which only happens on an
     // edge with no V1 endpoint, never queried), edges numbered by their first corner in face order.
@@ -691,7 +695,7 @@ class Simplifier {
   void updateSums(uint32_t v) {
     // Scalar accumulators (registers; a VolumeSums on the stack made every += a store-forwarding round
     // trip), the same operations in the same order as the Vec3 sums.
-    double D = 0, A = 0, N0 = 0, N1 = 0, N2 = 0, X0 = 0, X1 = 0, X2 = 0, E0 = 0, E1 = 0, E2 = 0;
+    double D = 0, N0 = 0, N1 = 0, N2 = 0, X0 = 0, X1 = 0, X2 = 0, E0 = 0, E1 = 0, E2 = 0;
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     const Vec3 pv = P(v) - origin_;
@@ -705,10 +709,9 @@ class Simplifier {
       N0 += nf[0], N1 += nf[1], N2 += nf[2];
       X0 += uw[0], X1 += uw[1], X2 += uw[2];
       E0 += u[0] - w[0], E1 += u[1] - w[1], E2 += u[2] - w[2];
-      A += nf.norm();
     }
     VolumeSums& s = vsum_[v];
-    s.D = D, s.A = A, s.N = Vec3(N0, N1, N2), s.X = Vec3(X0, X1, X2), s.E = Vec3(E0, E1, E2);
+    s.D = D, s.N = Vec3(N0, N1, N2), s.X = Vec3(X0, X1, X2), s.E = Vec3(E0, E1, E2);
   }
 
   // Calls fn(edge) for every edge incident to v (each once: interior edges through the face where
@@ -781,7 +784,9 @@ class Simplifier {
       const Vec3 mo = m - origin_;
       double hv = sa.D + sb.D - dot(mo, sa.N + sb.N);
       Vec3 g = sa.X + sb.X + cross(mo, sa.E + sb.E);
-      double scale = sa.A + sb.A;
+      // Area scale of the degeneracy guard |g|^2 > 1e-12 scale^2 (g is an area vector): twice the area the merged
+      // quadric stands for (the faces of a and b, collapsed ones included), no per-face norm needed.
+      const double scale = 2 * q.area;
       for (uint32_t f : {fl, fr}) {
         if (f == kNone) continue;
         const uint32_t* c = &fv_[3 * size_t(f)];
@@ -794,9 +799,7 @@ class Simplifier {
           const Vec3& w = k == 0 ? p2 : k == 1 ? p0 : p1;
           g -= cross(u, w);
         }
-        scale -= 2 * cross(p1 - p0, p2 - p0).norm();
       }
-      scale = std::max(scale, 0.0);
       const double gg = g.sqrnorm();
       if (gg > 1e-12 * scale * scale && scale > 0) {
         Vec3 y;  // H^-1 g
