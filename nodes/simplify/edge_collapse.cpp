@@ -1259,11 +1259,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
   }
   {
-    Rgb* al = geo->albedo.values().data();
-    Rgb* sp = geo->specular.values().data();
-    Sggx* sg = geo->sggx.values().data();
-    float* cov = geo->coverage.values().data();
-    int32_t* mat = geo->material.values().data();
     uint8_t* mac = geo->macro.values().data();
     int32_t* src = geo->source.values().data();
     const uint8_t* imac = in.macro.values().data();
@@ -1272,12 +1267,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
     for (size_t f = 0; f < nfo; ++f) {
       const uint32_t F = rec->outFaceSource[f];
-      // Mesh::setDefaultAttributes, then macro and source from the input face.
-      al[f] = {0.8f, 0.8f, 0.8f};
-      sp[f] = {0.f, 0.f, 0.f};
-      sg[f] = {0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
-      cov[f] = 1.f;
-      mat[f] = -1;
+      // The default reflectance (resizeAttributes), macro and source from the input face.
       mac[f] = imac[F];
       src[f] = isrc[F];
       HH h = om.halfedge_handle(FH(int(f)));

@@ -696,6 +696,74 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   }
 }
 
+// The replay plan (derived from the record, never serialized) against an oracle computed here from the record's
+// own arrays: rows = the distinct entry faces in order of first use, entry -> row consistent, segments that expand
+// to outFaceSource with runs only over unfiltered, consecutive input faces and one segment per filtered face;
+// the plan of a deserialized record equals the one built at simplification; a replay without a plan (built on the
+// fly) and with it give the same bytes; the identity flag is set exactly for the no-collapse record.
+TEST(Simplify, ReplayPlanMatchesRecord) {
+  Mesh m = makeGrid(40, 0.3, 5);
+  randomAttributes(m, 9);
+  for (auto f : m.om().faces()) m.macro[f] = m.om().calc_face_centroid(f)[0] < 0.6 ? 1 : 0;  // a locked band too
+  Interrupter intr;
+  S::Options o;
+  o.resolution = 3.5 / 40;
+  auto rec = S::simplifyMacroSurfaces(m, o, intr);
+  ASSERT_GT(rec->ops.size(), 100u);
+  ASSERT_TRUE(rec->plan);
+  const ReplayPlan& plan = *rec->plan;
+  std::vector<uint32_t> rows;
+  std::map<uint32_t, uint32_t> rowOf;
+  for (uint32_t F : rec->entryFace)
+    if (rowOf.emplace(F, uint32_t(rows.size())).second) rows.push_back(F);
+  EXPECT_EQ(plan.rowFace, rows);
+  ASSERT_EQ(plan.entryRow.size(), rec->entryFace.size());
+  for (size_t i = 0; i < rec->entryFace.size(); ++i) ASSERT_EQ(plan.entryRow[i], rowOf.at(rec->entryFace[i]));
+  std::vector<uint32_t> expanded;
+  size_t runs = 0, filtered = 0;
+  for (const auto& sg : plan.segments) {
+    if (sg.len == 0) {
+      ASSERT_TRUE(rowOf.count(sg.in));
+      ASSERT_EQ(sg.row, rowOf.at(sg.in));
+      expanded.push_back(sg.in), ++filtered;
+      continue;
+    }
+    ++runs;
+    for (uint32_t k = 0; k < sg.len; ++k) {
+      ASSERT_FALSE(rowOf.count(sg.in + k));
+      expanded.push_back(sg.in + k);
+    }
+  }
+  EXPECT_EQ(expanded, rec->outFaceSource);
+  EXPECT_GT(runs, 0u);
+  EXPECT_GT(filtered, 0u);
+  EXPECT_LT(runs, rec->outFaceSource.size() / 4);  // maximal runs: far fewer than faces on this mesh
+  EXPECT_FALSE(plan.identity);
+  // Deserialized: the same plan.
+  const std::string bytes = recordBytes(*rec);
+  ByteReader rd(bytes);
+  auto back = deserializeCollapseRecord(rd);
+  ASSERT_TRUE(back->plan);
+  EXPECT_EQ(back->plan->rowFace, plan.rowFace);
+  EXPECT_EQ(back->plan->entryRow, plan.entryRow);
+  ASSERT_EQ(back->plan->segments.size(), plan.segments.size());
+  for (size_t i = 0; i < plan.segments.size(); ++i) {
+    EXPECT_EQ(back->plan->segments[i].in, plan.segments[i].in);
+    EXPECT_EQ(back->plan->segments[i].len, plan.segments[i].len);
+    EXPECT_EQ(back->plan->segments[i].row, plan.segments[i].row);
+  }
+  // Without a plan: the replay builds one itself, same bytes.
+  CollapseRecord bare = *rec;
+  bare.plan.reset();
+  EXPECT_EQ(meshBytes(*S::replayPrefilter(bare, m, intr)), meshBytes(*S::replayPrefilter(*rec, m, intr)));
+  // No collapse: identity.
+  o.resolution = 1e-4;
+  auto none = S::simplifyMacroSurfaces(m, o, intr);
+  ASSERT_EQ(none->ops.size(), 0u);
+  EXPECT_TRUE(none->plan->identity);
+  EXPECT_TRUE(none->plan->rowFace.empty());
+}
+
 // The replay's output shares the record geometry's topology (no copy) when the attributed mesh has the
 // record's corner UVs; with other UVs on the same geometry (a UV edit) the output gets its own topology with
 // those UVs, and the record is left as it was. The record carries both input hashes.
