@@ -410,18 +410,17 @@ struct VolumeSums {
   Vec3 N{0, 0, 0}, X{0, 0, 0}, E{0, 0, 0};
 };
 
-// Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse
-// machinery, which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and
-// comes from corner k+2 (the corner order of the input's halfedge_handle(f), so output corners keep the
-// input's order); opp[he] is the opposite halfedge or kNone (mesh boundary). It holds the active region
-// only (free vertices, their neighbours, the faces touching them), with local face ids in input order, vertex
-// ids in order of first use by those faces. Edge ids are numbered by the edge's first corner in face order (face index, then corner k of
-// the face's corner order), and that corner's halfedge represents the edge: the tie break and the collapse
-// direction then depend only on the face list, not on how the input kernel numbered its edges (a mesh read
-// from a file and the same mesh loaded from the cache, whose edge numbering differs, give the same bytes).
-// A collapse merges two pairs of edges and the edge incident to `to` keeps its id.
-// Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of non-manifold
-// (locked) vertices enumerable too.
+// Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse machinery,
+// which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and comes from corner k+2
+// (the corner order of the input's halfedge_handle(f), so output corners keep the input's order); opp[he] is the
+// opposite halfedge or kNone (mesh boundary). It holds the active region only (free vertices, their neighbours, the
+// faces touching them), with local face ids in input order, vertex ids in order of first use by those faces. Edge ids
+// are numbered by the edge's first corner in face order (face index, then corner k of the face's corner order), and
+// that corner's halfedge represents the edge: the tie break and the collapse direction then depend only on the face
+// list, not on how the input kernel numbered its edges (a mesh read from a file and the same mesh loaded from the
+// cache, whose edge numbering differs, give the same bytes). A collapse merges two pairs of edges and the edge
+// incident to `to` keeps its id. Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of
+// non-manifold (locked) vertices enumerable too.
 constexpr uint32_t kNone = 0xffffffffu;
 inline uint32_t nxt(uint32_t h) { return h % 3 == 2 ? h - 2 : h + 1; }
 inline uint32_t prv(uint32_t h) { return h % 3 == 0 ? h + 2 : h - 1; }
@@ -540,15 +539,14 @@ class Simplifier {
     return c[0] == v ? 0 : c[1] == v ? 1 : 2;
   }
 
-  // The loop works on the active region only: the free vertices and their neighbours (V1), every face
-  // touching V1 (F1) and the corners of F1, renumbered (local ids: faces in input order, vertices in order of first
-  // use by those faces, edges by their first corner, see above). Nothing outside can change or matter: a face with no V1 corner has three
-  // locked corners, is never deleted nor moved, and its edges are never collapsible; the neighbours of a
-  // free vertex stay in V1 after any collapse; every one-ring the loop reads for a decision (those of the
-  // free vertices and of their neighbours) is complete in F1 (corners of F1 outside V1 have partial lists:
-  // only walked to flag edges, whose missing ones are outside F1 and never collapsible). On the eztree oaks
-  // ~5-9% of the vertices are free, so this cuts the set-up (first touch of fresh memory dominates it) and
-  // the cache footprint of the loop.
+  // The loop works on the active region only: the free vertices and their neighbours (V1), every face touching V1
+  // (F1) and the corners of F1, renumbered (local ids: faces in input order, vertices in order of first use by those
+  // faces, edges by their first corner, see above). Nothing outside can change or matter: a face with no V1 corner
+  // has three locked corners, is never deleted nor moved, and its edges are never collapsible; the neighbours of a
+  // free vertex stay in V1 after any collapse; every one-ring the loop reads for a decision (those of the free
+  // vertices and of their neighbours) is complete in F1 (corners of F1 outside V1 have partial lists: only walked to
+  // flag edges, whose missing ones are outside F1 and never collapsible). On the eztree oaks ~5-9% of the vertices
+  // are free, so this cuts the set-up (first touch of fresh memory dominates it) and the cache footprint of the loop.
   void init() {
     const size_t nv = iom_.n_vertices(), nf = iom_.n_faces(), ne = iom_.n_edges();
     const uint8_t* macro = in_.macro.values().data();
