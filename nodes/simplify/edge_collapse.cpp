@@ -402,13 +402,11 @@ class EdgeHeap {
   std::vector<uint32_t> pos_;
 };
 
-// Per-vertex sums over the incident faces f = (v, u, w) (counter-clockwise from v), coordinates relative
-// to a fixed origin: D = sum det(v, u, w), N = sum (u-v)x(w-v), X = sum u x w, E = sum (u - w).
-// They give the Lindstrom-Turk volume constraint of an edge in O(1) (see place()).
-struct VolumeSums {
-  double D = 0;
-  Vec3 N{0, 0, 0}, X{0, 0, 0}, E{0, 0, 0};
-};
+// Volume sum of a free vertex v: X_v = sum over its faces f = (v, u, w) (counter-clockwise from v) of
+// (u-v)x(w-v), twice its fan's vector area. A free vertex's fan is closed (no boundary, manifold), so for any
+// point m, sum (u-m)x(w-m) = X_v as well (the terms m x (u-w) telescope to zero around the fan), and
+// sum det(v-m, u-m, w-m) = (v-m).X_v: X_v alone gives the Lindstrom-Turk volume constraint of an edge in O(1)
+// (see place()), in coordinates relative to the edge (no large-coordinate cancellation).
 
 // Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse machinery,
 // which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and comes from corner k+2
@@ -650,12 +648,8 @@ class Simplifier {
     es_.assign(nel, EdgeState());
     ef_.assign(nel, 0);
     heap_.init(nel);
-    if (opt_.placement == Placement::Volume) {
-      auto [lo, hi] = in_.bounds();
-      origin_ = 0.5 * (lo + hi);
-      vsum_.resize(nl);
-      vsumOk_.assign(nl, 0);  // computed on first use (sums())
-    }
+    if (opt_.placement == Placement::Volume)
+      vsum_.assign(nl, Vec3(kStale, 0, 0));  // computed on first use (sums())
     for (uint32_t e = 0; e < nel; ++e) {
       if (heOf_[e] == kNone) continue;
       if ((e & 16383) == 16383) intr_.checkpoint(0.f);
@@ -682,34 +676,28 @@ class Simplifier {
   }
 
  private:
-  // The volume sums of v, recomputed from its current faces if a collapse touched its one-ring since (lazy:
-  // the same values as recomputing after every collapse, as the sums are a function of the current one-ring;
-  // only place() reads them, for free vertices). Coordinates relative to origin_.
-  void invalidateSums(uint32_t v) { vsumOk_[v] = 0; }
-  const VolumeSums& sums(uint32_t v) {
-    if (!vsumOk_[v]) updateSums(v), vsumOk_[v] = 1;
+  // The volume sum X_v of v, recomputed from its current faces if a collapse touched its one-ring since (lazy:
+  // the same values as recomputing after every collapse, as X_v is a function of the current one-ring; only
+  // place() reads it, for free vertices). A stale sum holds kStale (NaN) in its first component: the validity
+  // flag shares the sum's cache line.
+  static constexpr double kStale = std::numeric_limits<double>::quiet_NaN();
+  void invalidateSums(uint32_t v) { vsum_[v][0] = kStale; }
+  const Vec3& sums(uint32_t v) {
+    if (std::isnan(vsum_[v][0])) updateSums(v);
     return vsum_[v];
   }
   void updateSums(uint32_t v) {
-    // Scalar accumulators (registers; a VolumeSums on the stack made every += a store-forwarding round
-    // trip), the same operations in the same order as the Vec3 sums.
-    double D = 0, N0 = 0, N1 = 0, N2 = 0, X0 = 0, X1 = 0, X2 = 0, E0 = 0, E1 = 0, E2 = 0;
+    double X0 = 0, X1 = 0, X2 = 0;  // scalar accumulators (registers)
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
-    const Vec3 pv = P(v) - origin_;
+    const Vec3 pv = P(v);
     for (uint32_t i = 0; i < n; ++i) {
       const uint32_t f = fs[i], k = corner(f, v);
       const uint32_t* c = &fv_[3 * size_t(f)];
-      const Vec3 u = P(c[k == 2 ? 0 : k + 1]) - origin_, w = P(c[k == 0 ? 2 : k - 1]) - origin_;
-      const Vec3 uw = cross(u, w);
-      const Vec3 nf = cross(u - pv, w - pv);
-      D += dot(pv, uw);
-      N0 += nf[0], N1 += nf[1], N2 += nf[2];
-      X0 += uw[0], X1 += uw[1], X2 += uw[2];
-      E0 += u[0] - w[0], E1 += u[1] - w[1], E2 += u[2] - w[2];
+      const Vec3 nf = cross(P(c[k == 2 ? 0 : k + 1]) - pv, P(c[k == 0 ? 2 : k - 1]) - pv);
+      X0 += nf[0], X1 += nf[1], X2 += nf[2];
     }
-    VolumeSums& s = vsum_[v];
-    s.D = D, s.N = Vec3(N0, N1, N2), s.X = Vec3(X0, X1, X2), s.E = Vec3(E0, E1, E2);
+    vsum_[v] = Vec3(X0, X1, X2);
   }
 
   // Calls fn(edge) for every edge incident to v (each once: interior edges through the face where
@@ -775,29 +763,18 @@ class Simplifier {
     if (opt_.placement == Placement::Volume) {
       // Constraint g.(v - m) = hv with, relative to m, g = sum over the surviving faces (v, u, w) of
       // (u-m)x(w-m) and hv = sum over all faces of a or b of det(v-m, u-m, w-m) (6x the old volume).
-      // From the vertex sums: det(v-m, u-m, w-m) = det(v,u,w) - m.N_f and (u-m)x(w-m) = u x w + m x (u-w);
-      // the two shared faces (counted in the sums of both a and b) are corrected directly.
-      const uint32_t fl = hab / 3, fr = opp_[hab] != kNone ? opp_[hab] / 3 : kNone;
-      const VolumeSums &sa = sums(a), &sb = sums(b);
-      const Vec3 mo = m - origin_;
-      double hv = sa.D + sb.D - dot(mo, sa.N + sb.N);
-      Vec3 g = sa.X + sb.X + cross(mo, sa.E + sb.E);
+      // From the vertex sums (fans of a and b, both closed): hv = (a-m).X_a + (b-m).X_b (the two shared faces,
+      // in both fans, have det = 0 as a-m = -(b-m): nothing to correct) and g = X_a + X_b minus the shared
+      // faces' terms seen from a and from b: for the face (a, b, x_l) of hab they sum to (x_l-m)x(a-b), for the
+      // opposite face (b, a, x_r) to -(x_r-m)x(a-b).
+      const Vec3 &Xa = sums(a), &Xb = sums(b);
+      const Vec3 d = P(a) - P(b);
+      double hv = dot(P(a) - m, Xa) + dot(P(b) - m, Xb);
+      Vec3 g = Xa + Xb - cross(P(fv_[nxt(hab)]) - m, d);
+      if (opp_[hab] != kNone) g += cross(P(fv_[nxt(opp_[hab])]) - m, d);
       // Area scale of the degeneracy guard |g|^2 > 1e-12 scale^2 (g is an area vector): twice the area the merged
       // quadric stands for (the faces of a and b, collapsed ones included), no per-face norm needed.
       const double scale = 2 * q.area;
-      for (uint32_t f : {fl, fr}) {
-        if (f == kNone) continue;
-        const uint32_t* c = &fv_[3 * size_t(f)];
-        const Vec3 p0 = P(c[0]) - m, p1 = P(c[1]) - m, p2 = P(c[2]) - m;
-        hv -= dot(p0, cross(p1, p2));  // counted twice above
-        // Shared face seen from a and from b: remove both (u-m)x(w-m) terms.
-        for (uint32_t v : {a, b}) {
-          const uint32_t k = corner(f, v);
-          const Vec3& u = k == 0 ? p1 : k == 1 ? p2 : p0;
-          const Vec3& w = k == 0 ? p2 : k == 1 ? p0 : p1;
-          g -= cross(u, w);
-        }
-      }
       const double gg = g.sqrnorm();
       if (gg > 1e-12 * scale * scale && scale > 0) {
         Vec3 y;  // H^-1 g
@@ -932,6 +909,7 @@ class Simplifier {
       __builtin_prefetch(&heOf_[k]), __builtin_prefetch(&es_[k]), heap_.prefetch(k);
       __builtin_prefetch(&quad_[n]), __builtin_prefetch(reinterpret_cast<const char*>(&quad_[n]) + 64);
       __builtin_prefetch(&P_[n]), vf_.prefetch(n);
+      if (vol) __builtin_prefetch(&vsum_[n]);
     });
     for (const auto& [k, n] : ring_) heap_.prefetchItem(k), vf_.prefetchList(n);  // second level
     for (const auto& [k, n] : ring_) {
@@ -1039,9 +1017,7 @@ class Simplifier {
   std::vector<uint8_t> locked_;
   std::vector<Quadric> quad_;
   EdgeHeap heap_;
-  std::vector<VolumeSums> vsum_;
-  std::vector<uint8_t> vsumOk_;
-  Vec3 origin_{0, 0, 0};
+  std::vector<Vec3> vsum_;  // X_v (volume placement only; kStale: recompute)
   std::vector<uint32_t> faces_;
   std::vector<std::pair<uint32_t, uint32_t>> ring_;  // (edge, other end) around the vertex just collapsed into
   std::vector<double> aBefore_, aAfter_;
