@@ -507,6 +507,10 @@ class Simplifier {
       }
       const double cost = heap_.key(e);
       heap_.remove(e);
+      if (!heap_.empty()) {  // the next top (usually still the top after this collapse): its edge data on the way
+        const uint32_t nx = heap_.top();
+        __builtin_prefetch(&heOf_[nx]), __builtin_prefetch(&ef_[nx]), __builtin_prefetch(&es_[nx]);
+      }
       if (!tryCollapse(e, cost, false)) ef_[e] = uint8_t((ef_[e] & ~kRejMask) | (ownTooLong_ ? kRejOwn : kRej));
     }
     st_.loopSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
