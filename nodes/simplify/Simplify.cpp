@@ -53,8 +53,8 @@ NodeType makeSimplifyNodeType() {
                 "volume (Lindstrom-Turk constraint; a collapse into a locked vertex keeps that vertex's position); "
                 "`qem` = unconstrained QEM optimum (Garland-Heckbert), both regularised toward the edge midpoint "
                 "in flat directions. Measured over 4 levels (r doubling): unit icosphere dV/V qem -3.4%, volume "
-                "-7e-15; oak_medium trunk qem -1.7%, volume -4e-5. qem is ~1.5x (oak_film) to ~2.3x "
-                "(spot) faster per collapse, node time (tests/bench/bench_simplify.cpp, BM_Simplify)."),
+                "-7e-15; oak_medium trunk qem -1.7%, volume -4e-5. qem is ~1.2x (oak_film) to ~1.6x "
+                "(icosphere7) faster per collapse, node time (tests/bench/bench_simplify.cpp, BM_Simplify)."),
       floatParam("max_error", 0.0, 0.0, std::numeric_limits<double>::infinity(), "world units",
                  "Optional guard: reject a collapse whose RMS quadric distance (sqrt(QEM cost / quadric area)) "
                  "exceeds this. 0 (default, safe) disables the guard: the resolution alone limits simplification."),
