@@ -171,18 +171,22 @@ nlohmann::json Stats::toJson() const {
 
 Hash128 geometryHash(const Mesh& m) { return m.topologyHashes().geometry; }
 
+namespace {
+// The kChannels filtered attributes of face F (albedo RGB, specular RGB, coverage, SGGX) into d.
+inline void loadChannels(const Mesh& m, size_t F, double* d) {
+  const Rgb& al = m.albedo.data()[F];
+  const Rgb& sp = m.specular.data()[F];
+  const Sggx& sg = m.sggx.data()[F];
+  for (int c = 0; c < 3; ++c) d[c] = al[c], d[3 + c] = sp[c];
+  d[6] = m.coverage.data()[F];
+  for (int c = 0; c < 6; ++c) d[7 + c] = sg[c];
+}
+}  // namespace
+
 std::vector<double> gatherAttributes(const Mesh& m) {
-  const TriMesh& om = m.om();
-  std::vector<double> a(om.n_faces() * kChannels);
-  for (auto f : om.faces()) {
-    double* d = &a[size_t(f.idx()) * kChannels];
-    const Rgb& al = m.albedo[f];
-    const Rgb& sp = m.specular[f];
-    const Sggx& s = m.sggx[f];
-    for (int c = 0; c < 3; ++c) d[c] = al[c], d[3 + c] = sp[c];
-    d[6] = m.coverage[f];
-    for (int c = 0; c < 6; ++c) d[7 + c] = s[c];
-  }
+  const size_t nf = m.om().n_faces();
+  std::vector<double> a(nf * kChannels);
+  for (size_t f = 0; f < nf; ++f) loadChannels(m, f, &a[f * kChannels]);
   return a;
 }
 
@@ -1292,16 +1296,7 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   // applyOp; every other face keeps its input attributes (a float -> double -> float round trip is exact, so
   // this equals filtering all faces). Cost O(entries) + O(output faces).
   std::vector<double> attrs(plan.rowFace.size() * kChannels);
-  for (size_t r = 0; r < plan.rowFace.size(); ++r) {
-    const uint32_t F = plan.rowFace[r];
-    double* d = &attrs[r * kChannels];
-    const Rgb& al = ial[F];
-    const Rgb& sp = isp[F];
-    const Sggx& sg = isg[F];
-    for (int c = 0; c < 3; ++c) d[c] = al[c], d[3 + c] = sp[c];
-    d[6] = icov[F];
-    for (int c = 0; c < 6; ++c) d[7 + c] = sg[c];
-  }
+  for (size_t r = 0; r < plan.rowFace.size(); ++r) loadChannels(attributed, plan.rowFace[r], &attrs[r * kChannels]);
   for (size_t i = 0; i < rec.ops.size(); ++i) {
     if ((i & 16383) == 16383) intr.checkpoint(float(i) / float(rec.ops.size()));
     applyOpRows(rec, rec.ops[i], plan.entryRow.data(), attrs.data());
