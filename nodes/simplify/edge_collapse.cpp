@@ -511,10 +511,11 @@ class Simplifier {
       }
       const double cost = heap_.key(e);
       heap_.remove(e);
-      if (!heap_.empty()) {  // the next top (usually still the top after this collapse): its edge data on the way
-        const uint32_t nx = heap_.top();
-        __builtin_prefetch(&heOf_[nx]), __builtin_prefetch(&ef_[nx]), __builtin_prefetch(&es_[nx]);
-      }
+      // The next top (usually still the top after this collapse): its data is requested in three steps while
+      // this collapse runs (edge here, its halfedge's face in tryCollapse, then its endpoints' data), each step's
+      // addresses read from the previous step's lines.
+      next_ = heap_.empty() ? kNone : heap_.top();
+      if (next_ != kNone) __builtin_prefetch(&heOf_[next_]), __builtin_prefetch(&ef_[next_]), __builtin_prefetch(&es_[next_]);
       if (!tryCollapse(e, cost, false)) ef_[e] = uint8_t((ef_[e] & ~kRejMask) | (ownTooLong_ ? kRejOwn : kRej));
     }
     st_.loopSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
@@ -871,6 +872,7 @@ class Simplifier {
     if (!bad && moveTo) visit(to, from);
     if (bad == 1) return ++st_.rejectedLength, false;
     if (bad == 2) return ++st_.rejectedFlip, false;
+    prefetchNext(false);
     if (!linkOk(h)) return ++st_.rejectedLink, false;
     if (dryRun) return true;
 
@@ -926,6 +928,7 @@ class Simplifier {
       if (!std::isfinite(c)) heap_.remove(k);
       else heap_.set(k, c);
     }
+    prefetchNext(true);
     for (const auto& rn : ring_) {  // the 2-ring's halfedge data, all requested before the walk below
       const uint32_t n = rn.second, cnt = vf_.size(n);
       const uint32_t* fs = vf_.data(n);
@@ -950,6 +953,23 @@ class Simplifier {
       });
     }
     return true;
+  }
+
+  // Prefetch of the next top's data (see run()): its halfedge's face and opposite (!endpoints), or its endpoints'
+  // positions, quadrics, volume sums and face lists.
+  void prefetchNext(bool endpoints) const {
+    if (next_ == kNone) return;
+    const uint32_t h = heOf_[next_];
+    if (h == kNone) return;
+    if (!endpoints) {
+      __builtin_prefetch(&fv_[h]), __builtin_prefetch(&opp_[h]);
+      return;
+    }
+    for (uint32_t v : {fv_[prv(h)], fv_[h]}) {
+      __builtin_prefetch(&P_[v]), __builtin_prefetch(&quad_[v]), __builtin_prefetch(reinterpret_cast<const char*>(&quad_[v]) + 64);
+      vf_.prefetch(v);
+      if (!vsum_.empty()) __builtin_prefetch(&vsum_[v]);
+    }
   }
 
   // Collapses the interior halfedge h (from -> to): deletes its two faces, merges the edge pairs
@@ -1000,6 +1020,7 @@ class Simplifier {
   std::vector<double>* attrs_;
   double r2_ = 0, maxErr2_ = 0;
   bool ownTooLong_ = false;
+  uint32_t next_ = kNone;  // the heap's top after the current pop (prefetch only)
   // Active region (local ids, see init()): local -> input vertex / face, input vertex -> local (kNone: outside).
   std::vector<uint32_t> gV_, gF_, vLocal_;
   std::vector<Vec3> P_;       // current positions
