@@ -86,25 +86,35 @@ TriMesh::FaceHandle Mesh::addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHa
   return f;
 }
 
+namespace {
+// The default per-face attributes (source: the face's own index).
+constexpr Rgb kDefaultAlbedo{0.8f, 0.8f, 0.8f};
+constexpr Rgb kDefaultSpecular{0.f, 0.f, 0.f};
+constexpr Sggx kDefaultSggx{0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
+constexpr float kDefaultCoverage = 1.f;
+constexpr int32_t kDefaultMaterial = -1;
+constexpr uint8_t kDefaultMacro = 0;
+}  // namespace
+
 void Mesh::setDefaultAttributes(TriMesh::FaceHandle f) {
-  albedo[f] = {0.8f, 0.8f, 0.8f};
-  specular[f] = {0.f, 0.f, 0.f};
-  sggx[f] = {0.f, 0.f, 1.f, 0.f, 0.f, 0.f};
-  coverage[f] = 1.f;
-  material[f] = -1;
-  macro[f] = 0;
+  albedo[f] = kDefaultAlbedo;
+  specular[f] = kDefaultSpecular;
+  sggx[f] = kDefaultSggx;
+  coverage[f] = kDefaultCoverage;
+  material[f] = kDefaultMaterial;
+  macro[f] = kDefaultMacro;
   source[f] = f.idx();
 }
 
 void Mesh::resizeAttributes() {
   const size_t nf = om().n_faces();
   const size_t old = source.size();
-  albedo.values().resize(nf, Rgb{0.8f, 0.8f, 0.8f});
-  specular.values().resize(nf, Rgb{0.f, 0.f, 0.f});
-  sggx.values().resize(nf, Sggx{0.f, 0.f, 1.f, 0.f, 0.f, 0.f});
-  coverage.values().resize(nf, 1.f);
-  material.values().resize(nf, -1);
-  macro.values().resize(nf, 0);
+  albedo.values().resize(nf, kDefaultAlbedo);
+  specular.values().resize(nf, kDefaultSpecular);
+  sggx.values().resize(nf, kDefaultSggx);
+  coverage.values().resize(nf, kDefaultCoverage);
+  material.values().resize(nf, kDefaultMaterial);
+  macro.values().resize(nf, kDefaultMacro);
   source.values().resize(nf);
   for (size_t f = old; f < nf; ++f) source[f] = int32_t(f);
 }
@@ -253,7 +263,6 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   m->albedo.values().resize(nf), m->specular.values().resize(nf), m->sggx.values().resize(nf);
   m->coverage.values().resize(nf), m->material.values().resize(nf), m->macro.values().resize(nf);
   m->source.values().resize(nf);
-  // The topology hashes from the stream (the faces are re-added with the same corner order and UVs).
   // The topology hashes from the stream: the faces are re-added with the same corners, corner order and UVs.
   TopologyHasher th(nv, om.points(), nf);
   for (uint64_t i = 0; i < nf; ++i) {

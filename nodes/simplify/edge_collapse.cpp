@@ -169,8 +169,6 @@ nlohmann::json Stats::toJson() const {
           {"rejected_error", rejectedError},   {"heap_pops", heapPops}};
 }
 
-Hash128 geometryHash(const Mesh& m) { return m.topologyHashes().geometry; }
-
 namespace {
 // The kChannels filtered attributes of face F (albedo RGB, specular RGB, coverage, SGGX) into d.
 inline void loadChannels(const Mesh& m, size_t F, double* d) {

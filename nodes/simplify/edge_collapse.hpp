@@ -161,7 +161,5 @@ std::shared_ptr<Mesh> replayPrefilter(const CollapseRecord& rec, const Mesh& att
 // modified in between): the same result without re-hashing the geometry (rec.inGeometry is its hash).
 std::shared_ptr<Mesh> replayPrefilterOnInput(const CollapseRecord& rec, const Mesh& simplifiedInput, Interrupter& intr);
 
-Hash128 geometryHash(const Mesh& m);
-
 }  // namespace simplify
 }  // namespace lodgraph
