@@ -13,6 +13,7 @@
 
 #include <openvdb/io/Stream.h>
 
+#include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/data/facedata.hpp"
 #include "lodgraph/data/files.hpp"
 #include "lodgraph/data/image.hpp"
@@ -253,57 +254,53 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   }
   TriMesh& om = m->editOm();
   uint64_t nv = r.u64();
-  if (nv > r.remaining() / sizeof(OpenMesh::Vec3d)) throw std::runtime_error("corrupt mesh: vertex count");
+  if (nv > r.remaining() / sizeof(OpenMesh::Vec3d) || nv > uint64_t(INT32_MAX))
+    throw std::runtime_error("corrupt mesh: vertex count");
   om.reserve(nv, nv * 3, nv * 2);
   for (uint64_t i = 0; i < nv; ++i) om.add_vertex(r.pod<OpenMesh::Vec3d>());
   uint64_t nf = r.u64();
   if (nf > r.remaining() / 40) throw std::runtime_error("corrupt mesh: face count");
-  // Edges: 3 per face at most, and V + F − χ ≈ V + F for the usual (genus-small) meshes; a hint only.
-  om.reserve(nv, std::min<uint64_t>(3 * nf, nv + nf), nf);
-  m->albedo.values().resize(nf), m->specular.values().resize(nf), m->sggx.values().resize(nf);
-  m->coverage.values().resize(nf), m->material.values().resize(nf), m->macro.values().resize(nf);
-  m->source.values().resize(nf);
+  Rgb* al = (m->albedo.values().resize(nf), m->albedo.data());
+  Rgb* sp = (m->specular.values().resize(nf), m->specular.data());
+  Sggx* sg = (m->sggx.values().resize(nf), m->sggx.data());
+  float* cov = (m->coverage.values().resize(nf), m->coverage.data());
+  int32_t* mat = (m->material.values().resize(nf), m->material.data());
+  uint8_t* mac = (m->macro.values().resize(nf), m->macro.data());
+  int32_t* src = (m->source.values().resize(nf), m->source.data());
   // The topology hashes from the stream: the faces are re-added with the same corners, corner order and UVs.
   TopologyHasher th(nv, om.points(), nf);
+  // Serialized meshes were valid OpenMesh meshes: faces are stored with the vertex that the face's halfedge
+  // points to first, so re-adding them in order with add_face(c2, c0, c1) reproduces the same connectivity. The
+  // builder computes exactly that sequence of add_face calls (lodgraph/data/connectivity.hpp) and refuses what
+  // add_face would refuse (OpenMesh itself asserts on a corrupt face list: found by fuzz_cache_entry).
+  TriConnectivityBuilder b(nv, nf);
+  std::vector<OpenMesh::Vec2f> uvs(3 * nf);
   for (uint64_t i = 0; i < nf; ++i) {
     uint32_t idx[3];
-    OpenMesh::Vec2f uv[3];
+    OpenMesh::Vec2f* uv = &uvs[3 * i];
     for (int k = 0; k < 3; ++k) {
       idx[k] = r.u32();
       uv[k] = r.pod<OpenMesh::Vec2f>();
       if (idx[k] >= nv) throw std::runtime_error("corrupt mesh: vertex index out of range");
     }
-    // Serialized meshes were valid OpenMesh meshes: faces are stored with the vertex that the face's
-    // halfedge points to first, so re-adding them in order reproduces the same connectivity.
-    // add_face's preconditions are checked first (distinct vertices, each isolated or on the
-    // boundary, no directed edge already used): OpenMesh asserts on a corrupt face list instead of
-    // failing (found by fuzz_cache_entry).
-    const TriMesh::VertexHandle fv[3] = {om.vertex_handle(idx[2]), om.vertex_handle(idx[0]), om.vertex_handle(idx[1])};
-    bool addable = idx[0] != idx[1] && idx[1] != idx[2] && idx[0] != idx[2];
-    for (int k = 0; k < 3 && addable; ++k) {
-      if (!om.is_isolated(fv[k]) && !om.is_boundary(fv[k])) addable = false;
-      auto he = om.find_halfedge(fv[k], fv[(k + 1) % 3]);
-      if (he.is_valid() && !om.is_boundary(he)) addable = false;
-    }
-    if (!addable) throw std::runtime_error("corrupt mesh: face " + std::to_string(i) + " is not manifold");
-    auto f = om.add_face(fv[0], fv[1], fv[2]);
-    if (!f.is_valid()) throw std::runtime_error("corrupt mesh: face " + std::to_string(i) + " is not manifold");
-    // Restore per-corner UVs: find the halfedge pointing to idx[0].
-    auto h = om.halfedge_handle(f);
-    while (om.to_vertex_handle(h).idx() != int(idx[0])) h = om.next_halfedge_handle(h);
-    om.set_halfedge_handle(f, h);
-    for (int k = 0; k < 3; ++k) {
-      om.set_texcoord2D(h, uv[k]);
-      h = om.next_halfedge_handle(h);
-    }
-    m->albedo[f] = r.pod<Rgb>();
-    m->specular[f] = r.pod<Rgb>();
-    m->sggx[f] = r.pod<Sggx>();
-    m->coverage[f] = r.f32();
-    m->material[f] = r.pod<int32_t>();
-    m->macro[f] = r.u8();
-    m->source[f] = r.pod<int32_t>();
+    if (!b.addFace(int32_t(idx[2]), int32_t(idx[0]), int32_t(idx[1])))
+      throw std::runtime_error("corrupt mesh: face " + std::to_string(i) + " is not manifold");
+    al[i] = r.pod<Rgb>();
+    sp[i] = r.pod<Rgb>();
+    sg[i] = r.pod<Sggx>();
+    cov[i] = r.f32();
+    mat[i] = r.pod<int32_t>();
+    mac[i] = r.u8();
+    src[i] = r.pod<int32_t>();
     for (int k = 0; k < 3; ++k) th.corner(idx[k], uv[k]);
+  }
+  b.writeTo(om);
+  // Per-corner UVs: the face's halfedge points to its first stored corner (faceHalfedge: the second vertex of
+  // addFace), then the next two.
+  OpenMesh::Vec2f* tc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
+  for (uint64_t f = 0; f < nf; ++f) {
+    int32_t h = b.faceHalfedge(f);
+    for (int k = 0; k < 3; ++k) tc[h] = uvs[3 * f + k], h = b.nextHalfedge(h);
   }
   m->topo_->hashes = th.digest();
   m->topo_->hashed = true;

@@ -24,6 +24,7 @@
 #include "lodgraph/hash.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
+#include "om_reference.hpp"
 #include "test_support.hpp"
 
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
@@ -400,6 +401,35 @@ void BM_Meshopt(benchmark::State& state) {
 
 // Args: asset (0 oak_medium, 1 spot, 2 oak_film, 3 icosphere7), classified (0/1), r in 1e-4 x bbox
 // diagonal, placement (0 volume = default, 1 qem; BM_Simplify only).
+// Loading a mesh from the cache: deserializeMesh (connectivity in bulk by TriConnectivityBuilder, attributes,
+// UVs, topology hashes) side by side with OpenMesh's own add_face sequence over the same faces alone (connectivity
+// and UVs only: what deserializeMesh's face loop called before, without its reads and checks).
+void BM_MeshDeserialize(benchmark::State& state) {
+  const int which = int(state.range(0));
+  const bool openmesh = state.range(1) != 0;
+  const Case* c = getCase(which, false, 0.03, state);
+  if (!c) return;
+  state.SetLabel(std::string(assetName(which)) + (openmesh ? " openmesh add_face (connectivity only)" : " deserializeMesh"));
+  ByteWriter w;
+  serializeMesh(*c->mesh, w);
+  const std::string bytes = w.bytes();
+  for (auto _ : state) {
+    if (openmesh) {
+      TriMesh om = lodgraph::test::addFaceReference(c->mesh->om());
+      benchmark::DoNotOptimize(om.n_faces());
+    } else {
+      ByteReader r(bytes);
+      auto m = deserializeMesh(r);
+      benchmark::DoNotOptimize(m.get());
+    }
+  }
+  state.counters["faces"] = double(c->mesh->faceCount());
+  state.counters["MB"] = double(bytes.size()) * 1e-6;
+  state.counters["s_per_face"] =
+      benchmark::Counter(double(c->mesh->faceCount()), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_MeshDeserialize)->ArgsProduct({{1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond)->MinTime(0.3);
+
 void Args(benchmark::internal::Benchmark* b) {
   b->Args({3, 0, 100, 0});
   b->Args({1, 0, 300, 0});

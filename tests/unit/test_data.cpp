@@ -2,9 +2,16 @@
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <random>
 #include <sstream>
 
+#include "io/ReadMesh.hpp"
+#include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/lodgraph.hpp"
+#include "om_reference.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;
@@ -310,4 +317,139 @@ TEST(Data, HasherSeparatesFieldsAndMatchesOneShot) {
   EXPECT_EQ(hashBytes("hello").hex().size(), 32u);
   EXPECT_EQ(Hash128::fromHex(hashBytes("hello").hex()), hashBytes("hello"));
   EXPECT_FALSE(hashBytes("hello") == hashBytes("hellp"));
+}
+
+namespace {
+std::string meshBytesOf(const Mesh& m) {
+  ByteWriter w;
+  serializeMesh(m, w);
+  return w.bytes();
+}
+// deserializeMesh(serializeMesh(m)) against the oracle: OpenMesh's own add_face sequence over m's faces.
+void expectCacheRoundTripEqualsAddFace(const Mesh& m, const std::string& what) {
+  const std::string bytes = meshBytesOf(m);
+  ByteReader r(bytes);
+  auto back = deserializeMesh(r);
+  EXPECT_TRUE(lodgraph::test::sameConnectivity(back->om(), lodgraph::test::addFaceReference(m.om()))) << what;
+  EXPECT_EQ(meshBytesOf(*back), bytes) << what;
+  EXPECT_TRUE(back->topologyHashes() == hashesByDefinition(back->om())) << what;
+  EXPECT_TRUE(back->topologyHashes() == m.topologyHashes()) << what;
+}
+}  // namespace
+
+// deserializeMesh builds the connectivity in bulk (TriConnectivityBuilder): the result must be exactly what
+// OpenMesh's sequential add_face gives, on meshes whose faces come in an order that exercises add_face's patch
+// re-linking (a shuffled grid), with holes, a vertex shared by two fans only (bowtie), a hanging triangle and
+// isolated vertices, and on every shared asset (seams split by the reader, non-manifold splits, zero-area faces).
+TEST(Data, ConnectivityBuilderEqualsAddFace) {
+  {
+    const int n = 24;
+    Mesh m;
+    std::vector<TriMesh::VertexHandle> v;
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) v.push_back(m.editOm().add_vertex({double(i), double(j), 0.1 * ((i * j) % 5)}));
+    std::vector<std::array<int, 3>> tris;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        if ((i - 6) * (i - 6) + (j - 15) * (j - 15) < 5 || (i == 18 && j == 4)) continue;  // holes
+        const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+        tris.push_back({a, b, d}), tris.push_back({a, d, c});
+      }
+    const int base = int(v.size());
+    for (int k = 0; k < 6; ++k) v.push_back(m.editOm().add_vertex({-1.0 - k, -1.0 - 0.5 * k, 0.0}));
+    tris.push_back({0, base + 0, base + 1});         // bowtie: a second fan at grid corner 0
+    tris.push_back({n, base + 2, base + 3});         // and at corner n
+    tris.push_back({base + 1, base + 0, base + 4});  // grows the first bowtie fan
+    std::mt19937 rng(2026);
+    std::shuffle(tris.begin(), tris.end(), rng);
+    size_t added = 0;
+    for (auto& t : tris) added += m.addTriangle(v[t[0]], v[t[1]], v[t[2]]).is_valid();
+    ASSERT_GT(added, tris.size() - 4);  // add_face may refuse a face or two of this order (complex vertex)
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (auto h : m.om().halfedges()) m.editOm().set_texcoord2D(h, {u(rng), u(rng)});
+    expectCacheRoundTripEqualsAddFace(m, "shuffled grid");
+  }
+  const char* assets[] = {"oak_medium/oak_medium.obj", "bush_1/bush_1.obj",  "trellis/trellis.obj",
+                          "spot/spot_triangulated.obj", "stanford_bunny/stanford-bunny.obj", "spider/spider.obj"};
+  const std::string dir = lodgraph::test::sharedDir() + "/assets";
+  if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << "missing folder " << dir << " (../shared/assets)";
+  for (const char* a : assets) {
+    Interrupter intr;
+    const Mesh m = readMeshFile(dir + "/" + a, io::BuildOptions{}, intr).mesh;
+    ASSERT_GT(m.faceCount(), 100u) << a;
+    expectCacheRoundTripEqualsAddFace(m, a);
+  }
+}
+
+// The builder refuses exactly what add_face refuses (with the preconditions deserializeMesh always checked first:
+// distinct vertices, each isolated or on the boundary, no directed edge already used), and what it accepts
+// gives the same connectivity: random face sequences on a few vertices hit every refusal and re-linking path.
+TEST(Data, ConnectivityBuilderRefusesWhatAddFaceRefuses) {
+  omerr().disable();  // add_face reports each refused face on stderr
+  std::mt19937 rng(7);
+  size_t refused = 0, accepted = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int nv = 4 + trial % 6;
+    TriMesh ref;
+    for (int i = 0; i < nv; ++i) ref.add_vertex({double(i), double(i * i % 7), 0.0});
+    TriConnectivityBuilder b(size_t(nv), 16);
+    std::uniform_int_distribution<int> pick(0, nv - 1);
+    for (int k = 0; k < 3 * nv; ++k) {
+      const int c[3] = {pick(rng), pick(rng), pick(rng)};
+      bool addable = c[0] != c[1] && c[1] != c[2] && c[0] != c[2];
+      const TriMesh::VertexHandle fv[3] = {ref.vertex_handle(c[0]), ref.vertex_handle(c[1]), ref.vertex_handle(c[2])};
+      for (int i = 0; i < 3 && addable; ++i) {
+        if (!ref.is_isolated(fv[i]) && !ref.is_boundary(fv[i])) addable = false;
+        auto he = ref.find_halfedge(fv[i], fv[(i + 1) % 3]);
+        if (he.is_valid() && !ref.is_boundary(he)) addable = false;
+      }
+      const bool want = addable && ref.add_face(fv[0], fv[1], fv[2]).is_valid();
+      ASSERT_EQ(b.addFace(c[0], c[1], c[2]), want) << "trial " << trial << " face " << k;
+      (want ? accepted : refused) += 1;
+    }
+    TriMesh got;
+    for (int i = 0; i < nv; ++i) got.add_vertex(ref.point(ref.vertex_handle(i)));
+    b.writeTo(got);
+    // Face halfedges: the builder's points to the face's second vertex; set the reference's the same way.
+    for (auto f : ref.faces()) {
+      auto h = ref.halfedge_handle(f);
+      const auto want = got.halfedge_handle(f);
+      for (int k = 0; k < 3 && h != want; ++k) h = ref.next_halfedge_handle(h);
+      ASSERT_EQ(h, want) << "trial " << trial << ": face halfedge not in the face";
+      ref.set_halfedge_handle(f, h);
+    }
+    for (auto h : ref.halfedges()) ref.set_texcoord2D(h, {0.f, 0.f}), got.set_texcoord2D(h, {0.f, 0.f});  // no UVs here
+    ASSERT_TRUE(lodgraph::test::sameConnectivity(got, ref)) << "trial " << trial;
+  }
+  omerr().enable();
+  EXPECT_GT(accepted, 1000u);
+  EXPECT_GT(refused, 1000u);
+  // Out-of-range and repeated ids: refused, nothing changed.
+  TriConnectivityBuilder b(3, 1);
+  EXPECT_FALSE(b.addFace(0, 1, 3));
+  EXPECT_FALSE(b.addFace(-1, 1, 2));
+  EXPECT_FALSE(b.addFace(0, 0, 2));
+  EXPECT_EQ(b.faceCount(), 0u);
+  EXPECT_TRUE(b.addFace(0, 1, 2));
+  EXPECT_FALSE(b.addFace(0, 1, 2));  // the same directed edges again
+  EXPECT_EQ(b.faceCount(), 1u);
+}
+
+// A stream whose face list is not a valid OpenMesh mesh is one "corrupt mesh" error naming the face.
+TEST(Data, MeshStreamWithNonManifoldFaceIsCorrupt) {
+  Mesh m = smallMesh();
+  std::string bytes = meshBytesOf(m);
+  // Face 2's corners := face 0's (the same directed edges twice). The faces are last, 97 bytes each (see
+  // MeshBytesFollowTheFieldByFieldLayout).
+  const size_t faceRec = 3 * (4 + 8) + 12 + 12 + 24 + 4 + 4 + 1 + 4;
+  const size_t facesAt = bytes.size() - 3 * faceRec;
+  for (int k = 0; k < 3; ++k)
+    std::memcpy(&bytes[facesAt + 2 * faceRec + 12 * k], &bytes[facesAt + 12 * k], 4);
+  ByteReader r(bytes);
+  try {
+    deserializeMesh(r);
+    FAIL() << "accepted a face that repeats face 0";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt mesh: face 2 is not manifold"), std::string::npos) << e.what();
+  }
 }

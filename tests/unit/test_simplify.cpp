@@ -14,6 +14,7 @@
 #include "lodgraph/node.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
+#include "om_reference.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;
@@ -618,23 +619,13 @@ TEST(Simplify, OutputConnectivityEqualsAddFace) {
     auto s = run(m, 4.0 / n, pl);
     ASSERT_GT(s.st.collapses, 200u);
     const TriMesh& a = s.rec->geometry->om();
+    // The oracle: OpenMesh's own sequential add_face(c2, c0, c1) over the output faces, as the cache's
+    // deserializeMesh is specified to do.
+    EXPECT_TRUE(lodgraph::test::sameConnectivity(a, lodgraph::test::addFaceReference(a)));
     const std::string bytes = meshBytes(*s.rec->geometry);
     ByteReader rd(bytes);
-    auto ref = deserializeMesh(rd);  // sequential add_face(c2, c0, c1), as the cache does
-    const TriMesh& b = ref->om();
-    ASSERT_EQ(a.n_vertices(), b.n_vertices());
-    ASSERT_EQ(a.n_edges(), b.n_edges());
-    ASSERT_EQ(a.n_faces(), b.n_faces());
-    for (size_t i = 0; i < a.n_halfedges(); ++i) {
-      const TriMesh::HalfedgeHandle h{int(i)};
-      ASSERT_EQ(a.to_vertex_handle(h), b.to_vertex_handle(h)) << "halfedge " << i;
-      ASSERT_EQ(a.next_halfedge_handle(h), b.next_halfedge_handle(h)) << "halfedge " << i;
-      ASSERT_EQ(a.face_handle(h), b.face_handle(h)) << "halfedge " << i;
-    }
-    for (size_t v = 0; v < a.n_vertices(); ++v)
-      ASSERT_EQ(a.halfedge_handle(TriMesh::VertexHandle{int(v)}), b.halfedge_handle(TriMesh::VertexHandle{int(v)})) << "vertex " << v;
-    for (size_t f = 0; f < a.n_faces(); ++f)
-      ASSERT_EQ(a.halfedge_handle(TriMesh::FaceHandle{int(f)}), b.halfedge_handle(TriMesh::FaceHandle{int(f)})) << "face " << f;
+    auto ref = deserializeMesh(rd);
+    EXPECT_TRUE(lodgraph::test::sameConnectivity(a, ref->om()));
     EXPECT_EQ(meshBytes(*s.rec->geometry), meshBytes(*ref));
   }
 }

@@ -1,0 +1,43 @@
+#pragma once
+// Bulk construction of a TriMesh's connectivity: the exact result of a sequence of OpenMesh add_face calls,
+// computed on plain arrays and written into the kernel at once.
+//
+// PolyConnectivity::add_face for triangles (OpenMesh 9, a TriMesh without the prev-halfedge attribute, as
+// lodgraph's MeshTraits): the same halfedges, edges (new_edge order: halfedge 2e points to the second vertex),
+// next links, vertex halfedges (including adjust_outgoing_halfedge's clockwise search) and face halfedges as the
+// sequence of add_face calls, without OpenMesh's per-element property resizing and circulators (add_face was ~2 us
+// per face on a 280k-face mesh; this is a fraction of that). prev is kept as an array (OpenMesh walks the cycle;
+// the answer is the same). Used by deserializeMesh (every mesh loaded from the cache) and by the Simplifier's
+// output; checked against add_face byte for byte by tests/unit/test_data.cpp (ConnectivityBuilderEqualsAddFace)
+// and tests/unit/test_simplify.cpp (OutputConnectivityEqualsAddFace).
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "lodgraph/data/mesh.hpp"
+
+namespace lodgraph {
+
+class TriConnectivityBuilder {
+ public:
+  // nv vertices (ids 0..nv-1), room for nf faces (a hint: more may be added).
+  TriConnectivityBuilder(size_t nv, size_t nf);
+  // add_face(a, b, c). false: add_face would have refused the face (complex vertex or edge, failed patch
+  // re-linking), or the ids are out of range or not distinct; nothing is changed then.
+  bool addFace(int32_t a, int32_t b, int32_t c);
+  size_t faceCount() const { return fHe_.size(); }
+  // The halfedge of face f: the one pointing to the face's second vertex (b of addFace(a, b, c)), so the
+  // face's corners from its halfedge are b, c, a.
+  int32_t faceHalfedge(size_t f) const { return fHe_[f]; }
+  int32_t nextHalfedge(int32_t h) const { return next_[size_t(h)]; }
+  // Resizes om to (nv, edges, faces) and writes the connectivity (vertex, halfedge and face links). Points and
+  // other properties are left as they are (existing vertices keep their points; new elements get defaults).
+  void writeTo(TriMesh& om) const;
+
+ private:
+  bool boundaryVertex(int32_t v) const { return vHe_[v] < 0 || face_[vHe_[v]] < 0; }
+  int32_t find(int32_t a, int32_t b) const;
+  std::vector<int32_t> vHe_, to_, next_, prev_, face_, fHe_;
+};
+
+}  // namespace lodgraph
