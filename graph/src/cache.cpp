@@ -1,6 +1,7 @@
 // Content-addressed cache: in-memory LRU over an on-disk store with atomic, checksummed entries.
 #include "lodgraph/cache.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -75,9 +76,10 @@ void sweepDeadTemps(const fs::path& dir) {
   }
 }
 
-// Write bytes to `path` via a unique temp file + rename (POSIX calls, so errors carry errno). Throws
-// OutputError naming the entry path; the temp file is removed on every failure.
-void atomicWrite(const fs::path& path, std::string_view bytes, bool fail) {
+// Write head + body to `path` via a unique temp file + rename (POSIX calls, so errors carry errno). Throws
+// OutputError naming the entry path; the temp file is removed on every failure. Two parts so that an entry's
+// header and its (tens of MB) payload are written as they are, without first being copied into one buffer.
+void atomicWrite(const fs::path& path, std::string_view head, std::string_view body, bool fail) {
   std::error_code ec;
   fs::create_directories(path.parent_path(), ec);
   if (ec) throw OutputError("cannot create cache directory: " + ec.message(), path.parent_path().string());
@@ -90,16 +92,21 @@ void atomicWrite(const fs::path& path, std::string_view bytes, bool fail) {
     throw OutputError(std::string("cannot write cache entry: ") + std::strerror(err) + suffix, path.string());
   };
   const bool inject = injectedFault();
-  size_t limit = inject ? bytes.size() / 2 : bytes.size();
+  const size_t total = head.size() + body.size();
+  size_t limit = inject ? total / 2 : total;  // the injected fault: a torn write of half the entry
   if (fail) limit = 0;
-  size_t done = 0;
-  while (done < limit) {
-    ssize_t w = ::write(fd, bytes.data() + done, limit - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      failWith(errno, "");
+  for (std::string_view part : {head, body}) {
+    const size_t n = std::min(part.size(), limit);
+    limit -= n;
+    size_t done = 0;
+    while (done < n) {
+      ssize_t w = ::write(fd, part.data() + done, n - done);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        failWith(errno, "");
+      }
+      done += size_t(w);
     }
-    done += size_t(w);
   }
   if (inject) failWith(ENOSPC, " (injected by LODGRAPH_FAULT_CACHE_WRITE)");
   if (fail) failWith(ENOSPC, " (test hook setFailWrites)");
@@ -114,6 +121,7 @@ void atomicWrite(const fs::path& path, std::string_view bytes, bool fail) {
     throw OutputError("cannot rename cache entry into place: " + ec.message(), path.string());
   }
 }
+void atomicWrite(const fs::path& path, std::string_view bytes, bool fail) { atomicWrite(path, bytes, {}, fail); }
 }  // namespace
 
 namespace {
@@ -163,15 +171,23 @@ std::string Cache::encodeEntry(const Value& v) {
   return encodeEntry(v.type->name, payload.bytes());
 }
 
-std::string Cache::encodeEntry(const std::string& typeName, std::string_view payload) {
+namespace {
+// An entry is this header followed by the payload itself.
+std::string entryHeader(const std::string& typeName, std::string_view payload) {
   ByteWriter w;
   w.raw(kMagic, 4);
   w.u32(kEntryFormat);
   w.str(typeName);
   w.u64(payload.size());
   w.u64(hash64(payload));
-  w.raw(payload.data(), payload.size());
   return w.take();
+}
+}  // namespace
+
+std::string Cache::encodeEntry(const std::string& typeName, std::string_view payload) {
+  std::string e = entryHeader(typeName, payload);
+  e.append(payload.data(), payload.size());
+  return e;
 }
 
 std::string_view Cache::decodePayload(std::string_view bytes, std::string* typeName) {
@@ -265,7 +281,7 @@ void Cache::put(const Hash128& key, const Value& v) {
 void Cache::putSerialized(const Hash128& key, const Value& v, std::string_view payload) {
   remember(key, v);
   if (dir_.empty()) return;
-  atomicWrite(entryPath(key), encodeEntry(v.type->name, payload), failWrites_);
+  atomicWrite(entryPath(key), entryHeader(v.type->name, payload), payload, failWrites_);  // = encodeEntry
 }
 
 std::string Cache::itemPath(const Hash128& key) const {
@@ -293,7 +309,7 @@ std::optional<std::string> Cache::getItem(const Hash128& key, std::string* warni
 
 void Cache::putItem(const Hash128& key, std::string_view bytes) {
   if (dir_.empty()) return;
-  atomicWrite(itemPath(key), encodeEntry("item", bytes), failWrites_);
+  atomicWrite(itemPath(key), entryHeader("item", bytes), bytes, failWrites_);  // = encodeEntry
 }
 
 std::optional<Json> Cache::getRecord(const std::string& ident) const {

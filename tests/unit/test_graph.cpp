@@ -350,6 +350,29 @@ TEST(Cache, EntryEncodingDetectsEveryTruncation) {
   for (size_t n = 0; n < e.size(); ++n) EXPECT_ANY_THROW(Cache::decodeEntry(std::string_view(e).substr(0, n))) << n;
 }
 
+// An entry is written as header + payload in two parts (no copy into one buffer): the file holds exactly
+// encodeEntry's bytes, for values and for items, and reads back.
+TEST(Cache, WrittenEntriesAreExactlyEncodeEntry) {
+  TempDir t;
+  Cache c(t / "cache");
+  auto tab = std::make_shared<Table>();
+  tab->data = {{"a", 1}, {"b", {1, 2, 3}}, {"c", std::string(100000, 'x')}};
+  Value v{ValueTypeRegistry::instance().find("Table"), tab};
+  ByteWriter w;
+  v.type->serialize(v.data.get(), w);
+  const Hash128 key = hashBytes("entry"), ikey = hashBytes("item");
+  c.putSerialized(key, v, w.bytes());
+  EXPECT_EQ(slurp(c.entryPath(key)), Cache::encodeEntry(v));
+  EXPECT_EQ(slurp(c.entryPath(key)), Cache::encodeEntry("Table", w.bytes()));
+  c.putItem(ikey, w.bytes());
+  EXPECT_EQ(slurp(c.itemPath(ikey)), Cache::encodeEntry("item", w.bytes()));
+  Cache fresh(t / "cache");  // no memory tier: read from disk
+  auto back = fresh.get(key);
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(back->as<Table>()->data, tab->data);
+  EXPECT_EQ(fresh.getItem(ikey), std::optional<std::string>(w.bytes()));
+}
+
 TEST(Cache, WriteFailureIsAnOutputErrorAndLeavesNoEntry) {
   TempDir t;
   Graph g = parseGraph(kChain, "", {{"out", t / "out"}});
