@@ -91,6 +91,12 @@ case "$job" in
     "$BUILD_DIR/lodgraph" lod -o "$out"
     ;;
   test)
+    # The suite writes up to ~300 MB under $TMPDIR (meshes, caches, an install tree): say so up front when
+    # a disk is nearly full, so that a failing write reads as what it is.
+    for d in "$BUILD_DIR" "${TMPDIR:-/tmp}"; do
+      free_mb=$(df -Pm "$d" | awk 'NR==2 {print $4}')
+      [ "${free_mb:-0}" -ge 1024 ] || echo "setup: WARNING only ${free_mb} MB free on the disk of $d (tests need ~300 MB)" >&2
+    done
     (cd "$BUILD_DIR" && ctest --output-on-failure -j "$JOBS" --timeout 1500)
     # Fuzz smoke (issue 9): every libFuzzer target replays its committed corpus, then fuzzes 10 s
     # (about 50 s in all),
