@@ -304,8 +304,12 @@ struct Engine::Impl {
       if (old != s.outHash.end() && !(old->second == ch))
         Log(*this, i).warn("output '" + p.name + "' differs from its cached value: the node is not deterministic");
       s.outHash[p.name] = ch;
-      cache.putSerialized(ch, it->second, w.bytes());
-      if (!cache.persistent()) s.pinned[p.name] = it->second;
+      if (n.type->cachePolicy == CachePolicy::Memory) {
+        s.pinned[p.name] = it->second;  // held for the run, never written to disk
+      } else {
+        cache.putSerialized(ch, it->second, w.bytes());
+        if (!cache.persistent()) s.pinned[p.name] = it->second;
+      }
       action["outputs"][p.name] = ch.hex();
     }
     putAction(s.key, action);
@@ -333,7 +337,9 @@ struct Engine::Impl {
       }
       emit({RunEvent::Warning, g.nodes[i].id, -1, warning});
     }
-    computeNode(i, warning.empty() ? "cache entry missing" : "cache entry corrupt");
+    computeNode(i, !warning.empty()                                         ? "cache entry corrupt"
+                   : g.nodes[i].type->cachePolicy == CachePolicy::Memory ? "not kept on disk (cache policy memory)"
+                                                                          : "cache entry missing");
     auto pin2 = s.pinned.find(port);
     if (pin2 != s.pinned.end()) return pin2->second;
     if (auto v = cache.get(s.outHash.at(port), &warning)) return *v;
@@ -355,7 +361,8 @@ struct Engine::Impl {
         for (auto& p : g.nodes[i].type->outputs) {
           auto hx = (*a)["outputs"].at(p.name).get<std::string>();
           hashes[p.name] = Hash128::fromHex(hx);
-          if (!cache.contains(hashes[p.name])) all = false;
+          // A memory-policy output is never on disk: the action alone makes the hit (recomputed if needed).
+          if (g.nodes[i].type->cachePolicy != CachePolicy::Memory && !cache.contains(hashes[p.name])) all = false;
         }
         if (all) {
           s.outHash = hashes;

@@ -137,6 +137,7 @@ Json nodesJson(const NodeRegistry& r) {
   for (auto* t : r.all()) {
     Json n = {{"type", t->name}, {"version", t->version}, {"category", t->category}, {"doc", t->doc}};
     if (!t->plugin.empty()) n["plugin"] = t->plugin;
+    n["cachePolicy"] = t->cachePolicy == CachePolicy::Memory ? "memory" : "disk";
     for (const char* side : {"inputs", "outputs"}) {
       Json ports = Json::array();
       for (auto& p : (std::string(side) == "inputs" ? t->inputs : t->outputs)) {
@@ -164,7 +165,9 @@ Json nodesJson(const NodeRegistry& r) {
 std::string nodesText(const NodeRegistry& r) {
   std::ostringstream os;
   for (auto* t : r.all()) {
-    os << t->name << " (v" << t->version << ", " << t->category << ")" << (t->plugin.empty() ? "" : " [plugin " + t->plugin + "]") << "\n";
+    os << t->name << " (v" << t->version << ", " << t->category
+       << (t->cachePolicy == CachePolicy::Memory ? ", outputs in memory only" : "") << ")"
+       << (t->plugin.empty() ? "" : " [plugin " + t->plugin + "]") << "\n";
     os << "  " << t->doc << "\n";
     for (auto& p : t->inputs) os << "  in  " << p.name << " : " << p.type << (p.optional ? " (optional)" : "") << " - " << p.doc << "\n";
     for (auto& p : t->outputs) os << "  out " << p.name << " : " << p.type << " - " << p.doc << "\n";
@@ -188,7 +191,9 @@ std::string nodesMarkdown(const NodeRegistry& r) {
   std::string cat;
   for (auto* t : r.all()) {
     if (!t->plugin.empty()) continue;
-    os << "## " << t->name << "\n\n*" << t->category << ", version " << t->version << "*\n\n" << t->doc << "\n\n";
+    os << "## " << t->name << "\n\n*" << t->category << ", version " << t->version
+       << (t->cachePolicy == CachePolicy::Memory ? ", outputs kept in memory only (cache policy memory: recomputed when needed)" : "")
+       << "*\n\n" << t->doc << "\n\n";
     if (!t->inputs.empty() || !t->outputs.empty()) {
       os << "| port | direction | type | doc |\n|---|---|---|---|\n";
       for (auto& p : t->inputs) os << "| `" << p.name << "` | in" << (p.optional ? " (optional)" : "") << " | " << p.type << " | " << p.doc << " |\n";

@@ -14,6 +14,7 @@ NodeType makePrefilterReplayNodeType() {
   t.name = "PrefilterReplay";
   t.version = 1;
   t.category = "mesh";
+  t.cachePolicy = CachePolicy::Memory;  // ~10 ms of compute vs writing and reading a mesh of the level
   t.doc =
       "Replays a Simplify collapse record over the per-face reflectance (diffuse albedo, specular albedo, coverage, "
       "6 world-space SGGX coefficients) of the attributed input mesh of that level, applying the stored eq. 4.11 "

@@ -70,6 +70,13 @@ void registerAll(NodeRegistry& r) {
     };
     r.add(t);
   }
+  {  // TestAdd with the memory cache policy (outputs never written to the disk cache)
+    NodeType t = *r.find("TestAdd");
+    t.name = "TestAddMemory";
+    t.doc = "Outputs scale * (a + b); outputs kept in memory only.";
+    t.cachePolicy = CachePolicy::Memory;
+    r.add(t);
+  }
   {
     NodeType t;
     t.name = "TestSign";

@@ -188,9 +188,20 @@ TEST(Faults, KillNineAtSeededRandomPointsThenRerunEqualsCleanRun) {
     EXPECT_EQ(tree(out), ref) << "outputs differ from the clean run";
     auto log = nlohmann::json::parse(slurp(out + "/run.json"));
     std::map<std::string, std::string> status2;
-    for (auto& n : log["nodes"]) status2[n["id"]] = n["status"];
-    for (auto& id : finished) EXPECT_EQ(status2[id], "cached") << id << " was finished by the killed run but recomputed";
-    EXPECT_EQ(log["cached"].get<int>() >= int(finished.size()), true);
+    std::set<std::string> memoryPolicy;  // outputs never on disk by design: recomputed when a consumer needs them
+    for (auto& n : log["nodes"]) {
+      status2[n["id"]] = n["status"];
+      const lodgraph::NodeType* type = lodgraph::NodeRegistry::instance().find(n["type"].get<std::string>());
+      if (type && type->cachePolicy == lodgraph::CachePolicy::Memory) memoryPolicy.insert(n["id"]);
+    }
+    ASSERT_FALSE(memoryPolicy.empty()) << "PrefilterReplay (cache policy memory) not found in the registry";
+    int finishedKept = 0;
+    for (auto& id : finished) {
+      if (memoryPolicy.count(id)) continue;
+      EXPECT_EQ(status2[id], "cached") << id << " was finished by the killed run but recomputed";
+      ++finishedKept;
+    }
+    EXPECT_EQ(log["cached"].get<int>() >= finishedKept, true);
     if (!finished.empty()) ++lateKills;
     reusedTotal += log["cached"].get<int>();
     EXPECT_TRUE(log["warnings"].empty()) << log["warnings"].dump();

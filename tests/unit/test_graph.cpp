@@ -1,7 +1,9 @@
 // Graph engine: validation errors with JSON pointers, repeat blocks, the cache (hits, exact
 // invalidation, early cutoff, touch-only, corrupt entries), materialized outputs.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include "lodgraph/lodgraph.hpp"
@@ -348,6 +350,42 @@ TEST(Cache, EntryEncodingDetectsEveryTruncation) {
   std::string e = Cache::encodeEntry(v);
   EXPECT_EQ(Cache::decodeEntry(e).as<Table>()->data, tab->data);
   for (size_t n = 0; n < e.size(); ++n) EXPECT_ANY_THROW(Cache::decodeEntry(std::string_view(e).substr(0, n))) << n;
+}
+
+// Cache policy memory (NodeType::cachePolicy): the node's outputs are never written to the disk cache (every other
+// entry is the same as with the disk policy: content hashes, so downstream keys do not change); an unchanged re-run
+// reports it cached without computing it; a re-run whose downstream changes recomputes it on demand.
+TEST(Cache, MemoryPolicyOutputsAreNeverOnDiskAndRecomputedWhenNeeded) {
+  TempDir t;
+  std::string mem = kChain;
+  const std::string from = R"("scaled": {"type": "TestAdd")";
+  mem.replace(mem.find(from), from.size(), R"("scaled": {"type": "TestAddMemory")");
+  auto objects = [](const std::string& dir) {
+    std::set<std::string> s;
+    for (auto& x : fs::recursive_directory_iterator(fs::path(dir) / "objects"))
+      if (x.is_regular_file()) s.insert(x.path().filename().string());
+    return s;
+  };
+  GraphRun d = runText(kChain, t / "disk", {{"out", t / "out"}});
+  GraphRun m1 = runText(mem, t / "mem", {{"out", t / "out"}});
+  EXPECT_EQ(m1.rep.computed(), 6);
+  EXPECT_EQ(slurp(t / "out/result.txt"), "{\"value\":36.0}\n");
+  const auto od = objects(t / "disk"), om = objects(t / "mem");
+  EXPECT_EQ(od.size(), om.size() + 1);  // exactly the memory node's output is missing
+  EXPECT_TRUE(std::includes(od.begin(), od.end(), om.begin(), om.end()));
+  EXPECT_EQ(d.rep.find("write")->key, m1.rep.find("write")->key);  // downstream keys: the same content hash
+
+  GraphRun m2 = runText(mem, t / "mem", {{"out", t / "out"}});
+  EXPECT_EQ(m2.rep.computed(), 0);
+  EXPECT_EQ(m2.rep.find("scaled")->status, "cached");
+  EXPECT_EQ(objects(t / "mem"), om);
+
+  GraphRun m3 = runText(mem, t / "mem", {{"out", t / "out2"}});  // the writer changes: it needs scaled's value
+  EXPECT_EQ(m3.computed(), (std::set<std::string>{"scaled", "write"}));
+  EXPECT_EQ(m3.rep.find("scaled")->reason, "not kept on disk (cache policy memory)");
+  EXPECT_EQ(slurp(t / "out2/result.txt"), "{\"value\":36.0}\n");
+  EXPECT_TRUE(m3.rep.find("scaled")->warnings.empty());  // recomputed: the same output hash as recorded
+  EXPECT_EQ(objects(t / "mem").size(), om.size() + 1);    // + the new writer's output, still not scaled's
 }
 
 // An entry is written as header + payload in two parts (no copy into one buffer): the file holds exactly

@@ -59,6 +59,14 @@ struct PortSpec {
 class ComputeContext;
 class HashContext;
 
+// Where a node's outputs are kept (as Gaffer's cache policies). Disk (the default): the run's memory tier and the
+// disk cache. Memory: memory only (held for the run), never written to the disk cache: for nodes whose compute is
+// cheap next to writing and reading their large outputs (the pre-filtering replay, face subsets). Their output
+// hashes are content hashes as with Disk, so downstream keys are the same either way; a later run that needs such
+// a value recomputes the node from its inputs (reported "computed", reason "not kept on disk (cache policy
+// memory)"), and a run that needs nothing downstream of it reports it cached.
+enum class CachePolicy { Disk, Memory };
+
 struct NodeType {
   std::string name;      // e.g. "ClassifyMacroSurfaces"
   int version = 1;       // bump when the implementation's results change: invalidates cache entries
@@ -71,6 +79,7 @@ struct NodeType {
   // inside an OBJ, texture contents, an OCIO config cache id). May read input values.
   std::function<void(HashContext&)> hashExtra;
   std::function<void(ComputeContext&)> compute;
+  CachePolicy cachePolicy = CachePolicy::Disk;
   // Optional: run while the graph is validated, after params are checked (e.g. cross-param
   // checks). Throw ParamError to report a located problem.
   std::function<void(const Json& params)> validate;

@@ -12,7 +12,7 @@
 #include "lodgraph/node.hpp"
 
 #ifndef LODGRAPH_PLUGIN_ABI
-#define LODGRAPH_PLUGIN_ABI 1
+#define LODGRAPH_PLUGIN_ABI 2  // 2: NodeType::cachePolicy
 #endif
 
 #define LODGRAPH_PLUGIN(registerFn)                                                             \
