@@ -1,13 +1,28 @@
 // Oracle for lodgraph::TriConnectivityBuilder (lodgraph/data/connectivity.hpp): OpenMesh's own add_face.
 #pragma once
+#include <array>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "lodgraph/data/mesh.hpp"
 
 namespace lodgraph::test {
+
+// The triangles of an n x n grid of quads on (n+1)^2 row-major vertices, two per quad, without the quads inside
+// the disc (ci, cj, squared radius r2) and the quad (pi, pj): a surface with boundaries and holes.
+inline std::vector<std::array<int, 3>> gridTrianglesWithHoles(int n, int ci, int cj, int r2, int pi, int pj) {
+  std::vector<std::array<int, 3>> tris;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      if ((i - ci) * (i - ci) + (j - cj) * (j - cj) < r2 || (i == pi && j == pj)) continue;
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      tris.push_back({a, b, d}), tris.push_back({a, d, c});
+    }
+  return tris;
+}
 
 // What deserializeMesh and the Simplifier's output must reproduce: the vertices of `src`, then OpenMesh's
 // add_face(c2, c0, c1) for every face of `src` in order (c0, c1, c2 its corners from its halfedge), each face's

@@ -348,13 +348,7 @@ TEST(Data, ConnectivityBuilderEqualsAddFace) {
     std::vector<TriMesh::VertexHandle> v;
     for (int j = 0; j <= n; ++j)
       for (int i = 0; i <= n; ++i) v.push_back(m.editOm().add_vertex({double(i), double(j), 0.1 * ((i * j) % 5)}));
-    std::vector<std::array<int, 3>> tris;
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        if ((i - 6) * (i - 6) + (j - 15) * (j - 15) < 5 || (i == 18 && j == 4)) continue;  // holes
-        const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-        tris.push_back({a, b, d}), tris.push_back({a, d, c});
-      }
+    std::vector<std::array<int, 3>> tris = lodgraph::test::gridTrianglesWithHoles(n, 6, 15, 5, 18, 4);
     const int base = int(v.size());
     for (int k = 0; k < 6; ++k) v.push_back(m.editOm().add_vertex({-1.0 - k, -1.0 - 0.5 * k, 0.0}));
     tris.push_back({0, base + 0, base + 1});         // bowtie: a second fan at grid corner 0

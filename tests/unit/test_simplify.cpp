@@ -599,13 +599,7 @@ TEST(Simplify, OutputConnectivityEqualsAddFace) {
   std::vector<Vec3> pts;
   for (int j = 0; j <= n; ++j)
     for (int i = 0; i <= n; ++i) pts.emplace_back(double(i) / n, double(j) / n, 0.02 * std::sin(7.0 * i / n + 3.0 * j / n));
-  std::vector<std::array<int, 3>> tris;
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      if ((i - 8) * (i - 8) + (j - 20) * (j - 20) < 6 || (i == 22 && j == 7)) continue;  // holes
-      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-      tris.push_back({a, b, d}), tris.push_back({a, d, c});
-    }
+  std::vector<std::array<int, 3>> tris = lodgraph::test::gridTrianglesWithHoles(n, 8, 20, 6, 22, 7);  // holes
   // A triangle hanging from the bottom boundary: non-manifold vertex.
   pts.emplace_back(0.48, -0.03, 0.0), pts.emplace_back(0.52, -0.03, 0.0);
   tris.push_back({15, int(pts.size()) - 1, int(pts.size()) - 2});
