@@ -24,7 +24,7 @@
 #include "lodgraph/hash.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
-#include "om_reference.hpp"
+#include "mesh_support.hpp"
 #include "test_support.hpp"
 
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER

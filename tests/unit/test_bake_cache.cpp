@@ -12,6 +12,7 @@
 #include "asset/GenerateTree.hpp"
 #include "bake/bake.hpp"
 #include "lodgraph/lodgraph.hpp"
+#include "mesh_support.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;
@@ -177,11 +178,7 @@ Mesh twoMaterialStrip(int n, const std::string& a, const std::string& b) {
   return m;
 }
 
-std::string meshBytes(const Mesh& m) {
-  ByteWriter w;
-  serializeMesh(m, w);
-  return w.bytes();
-}
+using lodgraph::test::meshBytes;
 
 }  // namespace
 

@@ -11,7 +11,7 @@
 #include "io/ReadMesh.hpp"
 #include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/lodgraph.hpp"
-#include "om_reference.hpp"
+#include "mesh_support.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;
@@ -320,18 +320,13 @@ TEST(Data, HasherSeparatesFieldsAndMatchesOneShot) {
 }
 
 namespace {
-std::string meshBytesOf(const Mesh& m) {
-  ByteWriter w;
-  serializeMesh(m, w);
-  return w.bytes();
-}
 // deserializeMesh(serializeMesh(m)) against the oracle: OpenMesh's own add_face sequence over m's faces.
 void expectCacheRoundTripEqualsAddFace(const Mesh& m, const std::string& what) {
-  const std::string bytes = meshBytesOf(m);
+  const std::string bytes = lodgraph::test::meshBytes(m);
   ByteReader r(bytes);
   auto back = deserializeMesh(r);
   EXPECT_TRUE(lodgraph::test::sameConnectivity(back->om(), lodgraph::test::addFaceReference(m.om()))) << what;
-  EXPECT_EQ(meshBytesOf(*back), bytes) << what;
+  EXPECT_EQ(lodgraph::test::meshBytes(*back), bytes) << what;
   EXPECT_TRUE(back->topologyHashes() == hashesByDefinition(back->om())) << what;
   EXPECT_TRUE(back->topologyHashes() == m.topologyHashes()) << what;
 }
@@ -432,7 +427,7 @@ TEST(Data, ConnectivityBuilderRefusesWhatAddFaceRefuses) {
 // A stream whose face list is not a valid OpenMesh mesh is one "corrupt mesh" error naming the face.
 TEST(Data, MeshStreamWithNonManifoldFaceIsCorrupt) {
   Mesh m = smallMesh();
-  std::string bytes = meshBytesOf(m);
+  std::string bytes = lodgraph::test::meshBytes(m);
   // Face 2's corners := face 0's (the same directed edges twice). The faces are last, 97 bytes each (see
   // MeshBytesFollowTheFieldByFieldLayout).
   const size_t faceRec = 3 * (4 + 8) + 12 + 12 + 24 + 4 + 4 + 1 + 4;

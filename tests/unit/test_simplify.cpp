@@ -14,7 +14,7 @@
 #include "lodgraph/node.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
-#include "om_reference.hpp"
+#include "mesh_support.hpp"
 #include "test_support.hpp"
 
 using namespace lodgraph;
@@ -112,11 +112,7 @@ std::array<double, S::kChannels> areaMean(const Mesh& m, double* totalArea = nul
   return s;
 }
 
-std::string meshBytes(const Mesh& m) {
-  ByteWriter w;
-  serializeMesh(m, w);
-  return w.take();
-}
+using lodgraph::test::meshBytes;
 std::string recordBytes(const CollapseRecord& r) {
   ByteWriter w;
   serializeCollapseRecord(r, w);

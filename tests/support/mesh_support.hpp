@@ -1,4 +1,5 @@
-// Oracle for lodgraph::TriConnectivityBuilder (lodgraph/data/connectivity.hpp): OpenMesh's own add_face.
+// Mesh helpers for tests: a mesh's serialized bytes, a grid-with-holes generator, and the oracle for
+// lodgraph::TriConnectivityBuilder (lodgraph/data/connectivity.hpp): OpenMesh's own add_face.
 #pragma once
 #include <array>
 #include <cstring>
@@ -7,9 +8,17 @@
 
 #include <gtest/gtest.h>
 
+#include "lodgraph/bytes.hpp"
 #include "lodgraph/data/mesh.hpp"
 
 namespace lodgraph::test {
+
+// serializeMesh's bytes (what the cache stores): equal bytes = equal meshes, corners, UVs and attributes.
+inline std::string meshBytes(const Mesh& m) {
+  ByteWriter w;
+  serializeMesh(m, w);
+  return w.take();
+}
 
 // The triangles of an n x n grid of quads on (n+1)^2 row-major vertices, two per quad, without the quads inside
 // the disc (ci, cj, squared radius r2) and the quad (pi, pj): a surface with boundaries and holes.
@@ -45,8 +54,8 @@ inline TriMesh addFaceReference(const TriMesh& src) {
   return om;
 }
 
-// Element counts, every halfedge's to-vertex / next / prev / face (and UV, bitwise: boundary halfedges have none), every vertex's and face's halfedge, the
-// points: equal.
+// Element counts, every halfedge's to-vertex / next / prev / face (and UV, bitwise: boundary halfedges have
+// none), every vertex's and face's halfedge, the points: equal.
 inline ::testing::AssertionResult sameConnectivity(const TriMesh& a, const TriMesh& b) {
   if (a.n_vertices() != b.n_vertices() || a.n_edges() != b.n_edges() || a.n_faces() != b.n_faces())
     return ::testing::AssertionFailure() << "counts (v, e, f) " << a.n_vertices() << ", " << a.n_edges() << ", "
