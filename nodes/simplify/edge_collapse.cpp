@@ -409,7 +409,9 @@ class EdgeHeap {
 // (u-v)x(w-v), twice its fan's vector area. A free vertex's fan is closed (no boundary, manifold), so for any
 // point m, sum (u-m)x(w-m) = X_v as well (the terms m x (u-w) telescope to zero around the fan), and
 // sum det(v-m, u-m, w-m) = (v-m).X_v: X_v alone gives the Lindstrom-Turk volume constraint of an edge in O(1)
-// (see place()), in coordinates relative to the edge (no large-coordinate cancellation).
+// (see place()), in coordinates relative to the edge (no large-coordinate cancellation). Each term is the face's
+// doubled vector area, the same from any of its corners: X_v is the sum of the per-face vectors N_ over v's faces
+// (kept for the faces a collapse moves, from the flip test's new normals), no walk of the fan's positions.
 
 // Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse machinery,
 // which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and comes from corner k+2
@@ -641,12 +643,15 @@ class Simplifier {
     faceAliveL_.assign(nfl, 1);
     // Quadrics from the macro-surface faces only (sub-resolution geometry is not part of the surface), in
     // input face order (faces outside F1 have three locked corners: skipped before as well).
+    const bool vol = opt_.placement == Placement::Volume;
+    if (vol) N_.resize(nfl);
     for (size_t fi = 0; fi < nfl; ++fi) {
-      if (!macro[gF_[fi]]) continue;
       const uint32_t* c = &fv_[3 * fi];
       const uint32_t a = c[0], b = c[1], cc = c[2];
+      if (vol) N_[fi] = cross(P(b) - P(a), P(cc) - P(a));
+      if (!macro[gF_[fi]]) continue;
       if (locked_[a] && locked_[b] && locked_[cc]) continue;  // never part of a collapse cost
-      Vec3 n = cross(P(b) - P(a), P(cc) - P(a));
+      Vec3 n = vol ? N_[fi] : cross(P(b) - P(a), P(cc) - P(a));
       const double len = n.norm();
       if (!(len > 0)) continue;
       n /= len;
@@ -656,7 +661,7 @@ class Simplifier {
     es_.assign(nel, EdgeState());
     ef_.assign(nel, 0);
     heap_.init(nel);
-    if (opt_.placement == Placement::Volume)
+    if (vol)
       vsum_.assign(nl, Vec3(kStale, 0, 0));  // computed on first use (sums())
     for (uint32_t e = 0; e < nel; ++e) {
       if (heOf_[e] == kNone) continue;
@@ -698,11 +703,8 @@ class Simplifier {
     double X0 = 0, X1 = 0, X2 = 0;  // scalar accumulators (registers)
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
-    const Vec3 pv = P(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t f = fs[i], k = corner(f, v);
-      const uint32_t* c = &fv_[3 * size_t(f)];
-      const Vec3 nf = cross(P(c[k == 2 ? 0 : k + 1]) - pv, P(c[k == 0 ? 2 : k - 1]) - pv);
+      const Vec3& nf = N_[fs[i]];
       X0 += nf[0], X1 += nf[1], X2 += nf[2];
     }
     vsum_[v] = Vec3(X0, X1, X2);
@@ -818,6 +820,43 @@ class Simplifier {
     return ok;
   }
 
+  // No edge from p to a neighbour of v other than `other` longer than r.
+  bool lengthsOk(uint32_t v, uint32_t other, const Vec3& p) const {
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t f = fs[i], k = corner(f, v);
+      const uint32_t* c = &fv_[3 * size_t(f)];
+      const uint32_t b = c[k == 2 ? 0 : k + 1];
+      if (b != other && (p - P(b)).sqrnorm() > r2_) return false;
+      if (opp_[3 * f + k] == kNone) {  // boundary edge entering v: its other end is a neighbour too
+        const uint32_t w = c[k == 0 ? 2 : k - 1];
+        if (w != other && (p - P(w)).sqrnorm() > r2_) return false;
+      }
+    }
+    return true;
+  }
+  // tryCollapse's length test for the edge e at its stored placement (true for a boundary edge: tryCollapse
+  // rejects those itself).
+  bool lengthsLegal(uint32_t e) const {
+    const uint32_t h = ef_[e] & kDir ? opp_[heOf_[e]] : heOf_[e];
+    if (h == kNone || opp_[h] == kNone) return true;
+    const uint32_t from = fv_[prv(h)], to = fv_[h];
+    const Vec3& p = es_[e].pos;
+    return lengthsOk(from, to, p) && (p == P(to) || lengthsOk(to, from, p));
+  }
+  // Queues e with key c (finite), unless it fails the length test now: it is then flagged rejected (kRej) and
+  // left out of the heap. Nothing is lost: the test reads only e's placement and the positions and one-rings of
+  // its endpoints' neighbours, and every collapse that changes one of those re-evaluates e (it is an edge of the
+  // vertex collapsed into) or re-queues it (an edge of one of that vertex's neighbours, see tryCollapse). Without
+  // this, the edge is popped later and rejected by the same test on the same state.
+  void queue(uint32_t e, double c) {
+    if (lengthsLegal(e)) return heap_.set(e, c);
+    heap_.remove(e);
+    ef_[e] = uint8_t((ef_[e] & ~kRejMask) | kRej);
+    ++st_.rejectedLength;
+  }
+
   bool tryCollapse(uint32_t e, double cost, bool dryRun) {
     const uint32_t h = ef_[e] & kDir ? opp_[heOf_[e]] : heOf_[e];
     ownTooLong_ = false;
@@ -827,34 +866,26 @@ class Simplifier {
     if ((P(from) - P(to)).sqrnorm() > r2_) return ownTooLong_ = true, ++st_.rejectedLength, false;
     if (cost > maxErr2_ * (quad_[from].area + quad_[to].area)) return ++st_.rejectedError, false;
     const uint32_t fl = h / 3, fr = opp_[h] / 3;
-    faces_.clear(), aBefore_.clear(), aAfter_.clear();
+    faces_.clear(), aBefore_.clear(), aAfter_.clear(), nNew_.clear();
     for (uint32_t f : {fl, fr}) {
       faces_.push_back(f);
       aBefore_.push_back(faceArea(f));
       aAfter_.push_back(0.0);
     }
     const bool moveTo = !(p == P(to));
-    int bad = 0;  // 1: length, 2: flip
-    auto visit = [&](uint32_t v, uint32_t other) {
+    // Lengths first (the common rejection, and cheap), then flips.
+    if (!lengthsOk(from, to, p) || (moveTo && !lengthsOk(to, from, p))) return ++st_.rejectedLength, false;
+    int bad = 0;  // 2: flip
+    auto visit = [&](uint32_t v) {
       const Vec3 pv = P(v);
       const uint32_t n = vf_.size(v);
       const uint32_t* fs = vf_.data(v);
       for (uint32_t i = 0; i < n; ++i) {
-        const uint32_t f = fs[i], k = corner(f, v);
+        const uint32_t f = fs[i];
+        if (f == fl || f == fr) continue;
+        const uint32_t k = corner(f, v);
         const uint32_t* c = &fv_[3 * size_t(f)];
         const uint32_t b = c[k == 2 ? 0 : k + 1];
-        if (b != other && (p - P(b)).sqrnorm() > r2_) {
-          bad = 1;
-          return;
-        }
-        if (opp_[3 * f + k] == kNone) {  // boundary edge entering v: its other end is a neighbour too
-          const uint32_t w = c[k == 0 ? 2 : k - 1];
-          if (w != other && (p - P(w)).sqrnorm() > r2_) {
-            bad = 1;
-            return;
-          }
-        }
-        if (f == fl || f == fr) continue;
         const Vec3 pb = P(b), pc = P(c[k == 0 ? 2 : k - 1]);
         const Vec3 nOld = cross(pb - pv, pc - pv), nNew = cross(pb - p, pc - p);
         const double so = nOld.sqrnorm(), sn = nNew.sqrnorm();
@@ -865,11 +896,11 @@ class Simplifier {
         faces_.push_back(f);
         aBefore_.push_back(0.5 * std::sqrt(so));
         aAfter_.push_back(0.5 * std::sqrt(sn));
+        if (!N_.empty()) nNew_.push_back(nNew);
       }
     };
-    visit(from, to);
-    if (!bad && moveTo) visit(to, from);
-    if (bad == 1) return ++st_.rejectedLength, false;
+    visit(from);
+    if (!bad && moveTo) visit(to);
     if (bad == 2) return ++st_.rejectedFlip, false;
     prefetchNext(false);
     if (!linkOk(h)) return ++st_.rejectedLink, false;
@@ -896,6 +927,9 @@ class Simplifier {
 
     collapse(h);
     P_[to] = p;
+    // The moved faces' vector areas (volume placement): those of `from` (now corners of `to`) and, if `to` moved,
+    // those of `to`; every other face keeps its corners' positions.
+    for (size_t i = 0; i < nNew_.size(); ++i) N_[faces_[2 + i]] = nNew_[i];
     quad_[to] += quad_[from];
     parentL_[from] = int32_t(to);
     ++st_.collapses;
@@ -921,6 +955,12 @@ class Simplifier {
       if (vol) __builtin_prefetch(&vsum_[n]);
     });
     for (const auto& [k, n] : ring_) heap_.prefetchItem(k), vf_.prefetchList(n);  // second level
+    if (vol)  // third: the vector areas of the neighbours' faces, which their (stale) volume sums add up
+      for (const auto& rn : ring_) {
+        const uint32_t n = rn.second, cnt = vf_.size(n);
+        const uint32_t* fs = vf_.data(n);
+        for (uint32_t i = 0; i < cnt; ++i) __builtin_prefetch(&N_[fs[i]]);
+      }
     for (const auto& [k, n] : ring_) {
       ef_[k] &= uint8_t(~(kRejMask | kDirty));
       const double c = evalEdge(k);
@@ -944,8 +984,11 @@ class Simplifier {
         const bool vol2 = vol && !locked_[n] && !locked_[other];
         const uint8_t fk = ef_[k];
         if ((fk & kRejMask) == kRej) {  // kRejOwn = the edge itself is too long: only moving an endpoint can change that
+          // Out of the heap since its rejection. Its placement may have changed (volume sums): back in the heap
+          // with its old key, re-evaluated when popped (cheaper than evaluating it now); else re-queued if it
+          // passes the length test now.
           ef_[k] = uint8_t((fk & kDir) | (vol2 ? kDirty : 0));
-          if (std::isfinite(es_[k].cost) && !heap_.contains(k)) heap_.set(k, es_[k].cost);
+          if (std::isfinite(es_[k].cost)) vol2 ? heap_.set(k, es_[k].cost) : queue(k, es_[k].cost);
         } else if (vol2) {
           ef_[k] = uint8_t(fk | kDirty);
         }
@@ -1046,6 +1089,10 @@ class Simplifier {
   std::vector<Quadric> quad_;
   EdgeHeap heap_;
   std::vector<Vec3> vsum_;  // X_v (volume placement only; kStale: recompute)
+  // Per face f = (a, b, c) its doubled vector area (b-a)x(c-a) (from whichever corner last moved: the same vector
+  // from any corner up to rounding), volume placement only: X_v is the sum of N_ over v's faces, no walk of its
+  // corners' positions.
+  std::vector<Vec3> N_, nNew_;
   std::vector<uint32_t> faces_;
   std::vector<std::pair<uint32_t, uint32_t>> ring_;  // (edge, other end) around the vertex just collapsed into
   std::vector<double> aBefore_, aAfter_;

@@ -137,6 +137,8 @@ std::vector<double> expandWeights(const CompactWeights& cw, const double* areaAf
 struct Stats {
   size_t inputFaces = 0, macroFaces = 0, lockedVertices = 0, freeVertices = 0;
   size_t collapses = 0, outputFaces = 0, outputVertices = 0;
+  // Tries found illegal, by cause. rejectedLength also counts the edges kept out of the heap because they failed
+  // the length test when re-queued (see Simplifier::queue): diagnostic, like heapPops.
   size_t rejectedLength = 0, rejectedLink = 0, rejectedFlip = 0, rejectedError = 0;
   size_t heapPops = 0;
   size_t evaluations = 0;  // placement + cost evaluations (diagnostic; not in toJson)
