@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <unordered_map>
 
 namespace lodgraph::io {
 
@@ -23,63 +22,110 @@ struct CellHash {
     return size_t(h);
   }
 };
+// Open-addressing table of position indices (linear probing, power-of-two capacity >= 2 x the most entries,
+// 4 bytes a slot, no key stored: an entry is compared through its index). slot(hash, same) is the slot of the
+// entry r with same(r), or the empty slot (-1) where such an entry goes.
+class IndexTable {
+ public:
+  explicit IndexTable(size_t maxEntries) {
+    size_t cap = 16;
+    while (cap < 2 * maxEntries) cap *= 2;
+    slots_.assign(cap, -1);
+    mask_ = cap - 1;
+  }
+  template <class Same>
+  int32_t& slot(uint64_t hash, Same&& same) {
+    for (size_t i = (hash * 0x9E3779B97F4A7C15ull >> 20) & mask_;; i = (i + 1) & mask_) {
+      int32_t& s = slots_[i];
+      if (s < 0 || same(s)) return s;
+    }
+  }
+
+ private:
+  std::vector<int32_t> slots_;
+  size_t mask_ = 0;
+};
+
+bool finite(const OpenMesh::Vec3d& q) { return std::isfinite(q[0]) && std::isfinite(q[1]) && std::isfinite(q[2]); }
 }  // namespace
 
 std::vector<int32_t> weldPositions(const std::vector<OpenMesh::Vec3d>& p, double tol, size_t* uniqueCount) {
   std::vector<int32_t> rep(p.size());
   size_t unique = 0;
   if (tol <= 0) {
-    struct PHash {
-      size_t operator()(const OpenMesh::Vec3d& v) const {
-        size_t h = 0;
-        for (int i = 0; i < 3; ++i) {
-          double d = v[i] == 0 ? 0.0 : v[i];  // -0 == +0
-          uint64_t b;
-          std::memcpy(&b, &d, 8);
-          h ^= std::hash<uint64_t>()(b) + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
-        }
-        return h;
+    // Equal positions (-0 == +0) share the first one's index.
+    auto hashOf = [](const OpenMesh::Vec3d& v) {
+      uint64_t h = 0;
+      for (int i = 0; i < 3; ++i) {
+        const double d = v[i] == 0 ? 0.0 : v[i];  // -0 == +0
+        uint64_t b;
+        std::memcpy(&b, &d, 8);
+        h ^= (b * 0xC2B2AE3D27D4EB4Full) + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
       }
+      return h;
     };
-    std::unordered_map<OpenMesh::Vec3d, int32_t, PHash> seen;
-    seen.reserve(p.size());
+    IndexTable seen(p.size());
     for (size_t i = 0; i < p.size(); ++i) {
-      auto [it, inserted] = seen.emplace(p[i], int32_t(i));
-      rep[i] = it->second;
-      unique += inserted;
+      const OpenMesh::Vec3d& q = p[i];
+      rep[i] = int32_t(i);
+      if (!finite(q)) {  // equal to nothing (a NaN or inf coordinate): its own, kept out of the table
+        ++unique;
+        continue;
+      }
+      int32_t& s = seen.slot(hashOf(q), [&](int32_t r) { return p[size_t(r)] == q; });
+      if (s >= 0) {
+        rep[i] = s;
+      } else {
+        s = int32_t(i);
+        ++unique;
+      }
     }
   } else {
-    // Grid of cell size tol: a position's representative lies in its cell or one of the 26
-    // neighbours. Representatives are taken in input order (first come), so the result is
-    // deterministic.
-    std::unordered_map<CellKey, std::vector<int32_t>, CellHash> grid;
-    grid.reserve(p.size());
-    const double inv = 1.0 / tol, tol2 = tol * tol;
+    // Grid of cell size 64 tol. A position's representative is the lowest-index earlier representative within
+    // tol (first come: deterministic). Candidates: the representatives in the cells that the box p +- 2 tol
+    // overlaps, which is p's own cell alone unless p lies within 2 tol of a cell face (~1 in 5 positions): one
+    // hash lookup per position instead of the 27 of a grid of cell size tol. Complete: a match r has
+    // fl(|r - p|^2) <= tol^2, so |r_x - p_x| < 2 tol on each axis, and the cell index is monotone in x
+    // (fl(p_x - 2 tol) <= r_x <= fl(p_x + 2 tol)). Each cell keeps its representatives as a linked list.
+    const double inv = 1.0 / (64 * tol), tol2 = tol * tol, m = 2 * tol;
     // Cells are counted from the bounding-box minimum and clamped to [0, 2^62] (fuzzing found
-    // far-from-origin inputs, e.g. x = 1e20 with a unit extent, overflowing int64). Any position
-    // within tol of another still lies in one of its 27 neighbour cells, so the result is unchanged.
+    // far-from-origin inputs, e.g. x = 1e20 with a unit extent, overflowing int64). Clamping is monotone, so
+    // the argument above still holds.
     OpenMesh::Vec3d lo = p.empty() ? OpenMesh::Vec3d(0, 0, 0) : p[0];
     for (const auto& q : p) lo.minimize(q);
     auto cell = [&](double x, double l) {
       double c = std::floor((x - l) * inv);
-      return c >= 0 ? int64_t(std::min(c, 4.6e18)) : int64_t(0);  // NaN → 0
+      return c >= 0 ? int64_t(std::min(c, 4.6e18)) : int64_t(0);  // NaN -> 0
     };
+    auto cellOf = [&](const OpenMesh::Vec3d& q) { return CellKey{cell(q[0], lo[0]), cell(q[1], lo[1]), cell(q[2], lo[2])}; };
+    IndexTable head(p.size());  // cell -> its last representative (a slot's cell: that of its representative)
+    auto slotOf = [&](const CellKey& k) -> int32_t& {
+      return head.slot(CellHash()(k), [&](int32_t r) { return cellOf(p[size_t(r)]) == k; });
+    };
+    std::vector<int32_t> next(p.size(), -1);  // representative -> the one added to its cell before it
     for (size_t i = 0; i < p.size(); ++i) {
-      CellKey c{cell(p[i][0], lo[0]), cell(p[i][1], lo[1]), cell(p[i][2], lo[2])};
+      const OpenMesh::Vec3d& q = p[i];
+      if (!finite(q)) {  // within tol of nothing (the distance is NaN or inf): its own, kept out of the grid
+        rep[i] = int32_t(i), ++unique;
+        continue;
+      }
+      int64_t c0[3], c1[3];
+      // At most 3 cells per axis (4 tol < one cell); the bound only binds if 1 / (64 tol) overflows (a tolerance
+      // below ~1e-300), where the range would otherwise run to the clamp.
+      for (int k = 0; k < 3; ++k) c0[k] = cell(q[k] - m, lo[k]), c1[k] = std::min(cell(q[k] + m, lo[k]), c0[k] + 2);
       int32_t best = -1;
-      for (int dx = -1; dx <= 1 && best < 0; ++dx)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dz = -1; dz <= 1; ++dz) {
-            auto it = grid.find({c.x + dx, c.y + dy, c.z + dz});
-            if (it == grid.end()) continue;
-            for (int32_t r : it->second)
-              if ((p[r] - p[i]).sqrnorm() <= tol2 && (best < 0 || r < best)) best = r;
+      for (int64_t x = c0[0]; x <= c1[0]; ++x)
+        for (int64_t y = c0[1]; y <= c1[1]; ++y)
+          for (int64_t z = c0[2]; z <= c1[2]; ++z) {
+            for (int32_t r = slotOf({x, y, z}); r >= 0; r = next[size_t(r)])
+              if ((p[size_t(r)] - q).sqrnorm() <= tol2 && (best < 0 || r < best)) best = r;
           }
       if (best >= 0) {
         rep[i] = best;
       } else {
         rep[i] = int32_t(i);
-        grid[c].push_back(int32_t(i));
+        int32_t& h = slotOf(cellOf(q));
+        next[i] = h, h = int32_t(i);  // h = -1 for a fresh cell: the list ends there
         ++unique;
       }
     }

@@ -2,7 +2,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
+#include <limits>
 #include <map>
+#include <random>
 
 #include "io/ReadMesh.hpp"
 #include "io/gltf_reader.hpp"
@@ -165,6 +168,69 @@ TEST(BuildMesh, WeldsSeamsKeepsCornerUvsDropsDegenerateSplitsNonManifold) {
   Mesh m0 = io::buildMesh(s, opt, st0, intr);
   EXPECT_EQ(st0.droppedDegenerate, 0u);
   EXPECT_EQ(m0.faceCount(), 5u);
+}
+
+// weldPositions against the definition, by brute force: position i's representative is the lowest-index earlier
+// representative within tol (|p_r - p_i|^2 <= tol^2), else i itself. Clusters straddling cells, pairs at about
+// tol, a dense patch (many representatives per cell), a far-from-origin copy (coarse ulp), non-finite values.
+TEST(BuildMesh, WeldPositionsEqualsBruteForceDefinition) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0, 1);
+  const double tol = 1e-3;
+  std::vector<OpenMesh::Vec3d> p;
+  for (int c = 0; c < 400; ++c) {  // clusters: a centre and a few points at 0.3..1.6 tol from it or each other
+    OpenMesh::Vec3d q(u(rng), u(rng), u(rng));
+    p.push_back(q);
+    for (int k = int(u(rng) * 5); k > 0; --k) {
+      OpenMesh::Vec3d d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+      q += d.normalized() * (tol * (0.3 + 1.3 * u(rng)));
+      p.push_back(q);
+    }
+  }
+  for (int i = 0; i < 40; ++i)  // exactly tol apart along an axis (boundary of the test)
+    p.push_back(OpenMesh::Vec3d(0.25 + i * tol, 0.5, 0.5));
+  for (int i = 0; i < 12; ++i)  // dense patch: spacing tol / 2, 12^3 points in a few cells
+    for (int j = 0; j < 12; ++j)
+      for (int k = 0; k < 12; ++k) p.push_back(OpenMesh::Vec3d(0.7 + i * tol * 0.5, 0.1 + j * tol * 0.5, 0.3 + k * tol * 0.5));
+  std::shuffle(p.begin(), p.end(), rng);
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  p.push_back({nan, 0, 0}), p.push_back({nan, 0, 0}), p.push_back({inf, 1, 1}), p.push_back({inf, 1, 1});
+  auto brute = [&](const std::vector<OpenMesh::Vec3d>& q, double t) {
+    std::vector<int32_t> rep(q.size());
+    std::vector<int32_t> reps;
+    for (size_t i = 0; i < q.size(); ++i) {
+      int32_t best = -1;
+      for (int32_t r : reps)
+        if ((q[size_t(r)] - q[i]).sqrnorm() <= t * t && (best < 0 || r < best)) best = r;
+      rep[i] = best >= 0 ? best : int32_t(i);
+      if (best < 0) reps.push_back(int32_t(i));
+    }
+    return rep;
+  };
+  for (double offset : {0.0, -3.0, 1e9}) {
+    std::vector<OpenMesh::Vec3d> q = p;
+    for (auto& x : q) x += OpenMesh::Vec3d(offset, -offset, offset);
+    size_t unique = 0;
+    const std::vector<int32_t> got = io::weldPositions(q, tol, &unique);
+    const std::vector<int32_t> want = brute(q, tol);
+    ASSERT_EQ(got, want) << "offset " << offset;
+    size_t wantUnique = 0;
+    for (size_t i = 0; i < want.size(); ++i) wantUnique += want[i] == int32_t(i);
+    EXPECT_EQ(unique, wantUnique);
+    if (offset == 0.0) EXPECT_LT(wantUnique, q.size() - 500) << "the case welds many positions";
+  }
+  // Exact welding (tolerance 0): equal positions only, -0 == +0, non-finite ones never.
+  std::vector<OpenMesh::Vec3d> q = p;
+  for (int i = 0; i < 300; ++i) q.push_back(p[size_t(rng() % p.size())]);
+  q.push_back({-0.0, 1, 2}), q.push_back({0.0, 1, 2}), q.push_back({0.0, -0.0, 2});
+  std::shuffle(q.begin(), q.end(), rng);
+  size_t unique = 0;
+  const std::vector<int32_t> want = brute(q, 0.0);
+  ASSERT_EQ(io::weldPositions(q, 0.0, &unique), want);
+  size_t wantUnique = 0;
+  for (size_t i = 0; i < want.size(); ++i) wantUnique += want[i] == int32_t(i);
+  EXPECT_EQ(unique, wantUnique);
+  EXPECT_LE(wantUnique, q.size() - 300);
 }
 
 TEST(GltfReader, NodeTransformsMaterialSplitAndAlpha) {
