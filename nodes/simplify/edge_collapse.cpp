@@ -8,6 +8,9 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/error.hpp"
@@ -193,10 +196,38 @@ std::vector<double> gatherAttributes(const Mesh& m) {
 // for g in G. rows[entry] is the entry's attribute row (its face id itself, or a replay row).
 void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, const uint32_t* rows, double* attrs) {
   if (op.nG == 0) return;
-  double e[kChannels] = {};
-  double csum = 0;
   const uint32_t* row = rows + op.first;
   const float* wt = rec.entryWeight.data() + op.first;
+#if defined(__SSE2__)
+  // Channels 0..11 two at a time, channel 12 alone: the same IEEE multiplies and adds, element by element, as
+  // the scalar expressions below (SSE2 has no FMA to contract them into), so the same bits.
+  static_assert(kChannels == 13, "six pairs and one");
+  __m128d e[6];
+  for (auto& v : e) v = _mm_setzero_pd();
+  double e12 = 0, csum = 0;
+  for (uint32_t k = 0; k < op.nL; ++k) {
+    const double c = wt[k];
+    const double* s = attrs + size_t(row[k]) * kChannels;
+    csum += c;
+    const __m128d cv = _mm_set1_pd(c);
+    for (int j = 0; j < 6; ++j) e[j] = _mm_add_pd(e[j], _mm_mul_pd(cv, _mm_loadu_pd(s + 2 * j)));
+    e12 += c * s[12];
+  }
+  const double inv = 1.0 / csum;  // renormalise the float-stored c_k so that they sum to 1
+  const __m128d iv = _mm_set1_pd(inv);
+  for (auto& v : e) v = _mm_mul_pd(v, iv);
+  e12 *= inv;
+  for (uint32_t g = op.nL; g < op.nL + op.nG; ++g) {
+    const double a = wt[g], b = 1.0 - a;
+    double* d = attrs + size_t(row[g]) * kChannels;
+    const __m128d av = _mm_set1_pd(a), bv = _mm_set1_pd(b);
+    for (int j = 0; j < 6; ++j)
+      _mm_storeu_pd(d + 2 * j, _mm_add_pd(_mm_mul_pd(av, _mm_loadu_pd(d + 2 * j)), _mm_mul_pd(bv, e[j])));
+    d[12] = a * d[12] + b * e12;
+  }
+#else
+  double e[kChannels] = {};
+  double csum = 0;
   for (uint32_t k = 0; k < op.nL; ++k) {
     const double c = wt[k];
     const double* s = attrs + size_t(row[k]) * kChannels;
@@ -210,6 +241,7 @@ void applyOpRows(const CollapseRecord& rec, const CollapseOp& op, const uint32_t
     double* d = attrs + size_t(row[g]) * kChannels;
     for (int q = 0; q < kChannels; ++q) d[q] = a * d[q] + b * e[q];
   }
+#endif
 }
 
 void applyOp(const CollapseRecord& rec, const CollapseOp& op, double* attrs) {
@@ -1246,11 +1278,22 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   // Only the faces named by the log are filtered (plan rows, in order of first use) with the same arithmetic as
   // applyOp; every other face keeps its input attributes (a float -> double -> float round trip is exact, so
   // this equals filtering all faces). Cost O(entries) + O(output faces).
-  std::vector<double> attrs(plan.rowFace.size() * kChannels);
-  for (size_t r = 0; r < plan.rowFace.size(); ++r) loadChannels(attributed, plan.rowFace[r], &attrs[r * kChannels]);
+  // Rows gathered from the faces in first-use order (spread over the mesh): each face's four columns requested
+  // kAhead rows ahead. Every row is written before it is read (no zero fill).
+  const size_t nrows = plan.rowFace.size();
+  std::unique_ptr<double[]> attrBuf(new double[nrows * kChannels]);
+  double* attrs = attrBuf.get();
+  constexpr size_t kAhead = 8;
+  for (size_t r = 0; r < nrows; ++r) {
+    if (r + kAhead < nrows) {
+      const uint32_t F = plan.rowFace[r + kAhead];
+      __builtin_prefetch(ial + F), __builtin_prefetch(isp + F), __builtin_prefetch(isg + F), __builtin_prefetch(icov + F);
+    }
+    loadChannels(attributed, plan.rowFace[r], &attrs[r * kChannels]);
+  }
   for (size_t i = 0; i < rec.ops.size(); ++i) {
     if ((i & 16383) == 16383) intr.checkpoint(float(i) / float(rec.ops.size()));
-    applyOpRows(rec, rec.ops[i], plan.entryRow.data(), attrs.data());
+    applyOpRows(rec, rec.ops[i], plan.entryRow.data(), attrs);
   }
   const Mesh& geo = *rec.geometry;
   auto out = std::make_shared<Mesh>();
