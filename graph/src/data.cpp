@@ -63,7 +63,13 @@ TopologyHashes computeTopologyHashes(const TriMesh& om) {
   TopologyHasher th(om.n_vertices(), om.points(), om.n_faces());
   const OpenMesh::Vec2f* tc = om.htexcoords2D();
   const auto* fst = om.property(om.face_status_pph()).data_vector().data();
-  for (size_t f = 0, nf = om.n_faces(); f < nf; ++f) {
+  const size_t nf = om.n_faces();
+  constexpr size_t kAhead = 16;  // the first halfedge (and its UV) of the face kAhead ahead is requested now
+  for (size_t f = 0; f < nf; ++f) {
+    if (f + kAhead < nf) {
+      const TriMesh::HalfedgeHandle ah = om.halfedge_handle(TriMesh::FaceHandle(int(f + kAhead)));
+      __builtin_prefetch(&om.halfedge(ah)), __builtin_prefetch(tc + ah.idx());
+    }
     if (fst[f].deleted()) continue;
     TriMesh::HalfedgeHandle he = om.halfedge_handle(TriMesh::FaceHandle(int(f)));
     for (int k = 0; k < 3; ++k) {

@@ -70,7 +70,7 @@ struct BuildStats {
 // Welds positions: returns, for each input position, the index of its representative: the lowest-index earlier
 // representative within `tolerance` world units of it (|p_r - p_i|^2 <= tolerance^2; tolerance 0: equal positions,
 // -0 == +0), else the position itself. A position with a non-finite coordinate is its own. Deterministic; about
-// one hash probe per position (see mesh_soup.cpp); memory 12 bytes a position besides the result.
+// one hash probe per position (see mesh_soup.cpp); scratch memory 12 to 20 bytes a position.
 std::vector<int32_t> weldPositions(const std::vector<OpenMesh::Vec3d>& p, double tolerance,
                                    size_t* uniqueCount = nullptr);
 
