@@ -91,8 +91,14 @@ std::vector<int32_t> weldPositions(const std::vector<OpenMesh::Vec3d>& p, double
     // Cells are counted from the bounding-box minimum and clamped to [0, 2^62] (fuzzing found
     // far-from-origin inputs, e.g. x = 1e20 with a unit extent, overflowing int64). Clamping is monotone, so
     // the argument above still holds.
-    OpenMesh::Vec3d lo = p.empty() ? OpenMesh::Vec3d(0, 0, 0) : p[0];
-    for (const auto& q : p) lo.minimize(q);
+    // The minimum over the finite positions (a NaN or -inf one would put every position in one cell).
+    OpenMesh::Vec3d lo(0, 0, 0);
+    bool any = false;
+    for (const auto& q : p) {
+      if (!finite(q)) continue;
+      if (any) lo.minimize(q);
+      else lo = q, any = true;
+    }
     auto cell = [&](double x, double l) {
       double c = std::floor((x - l) * inv);
       return c >= 0 ? int64_t(std::min(c, 4.6e18)) : int64_t(0);  // NaN -> 0

@@ -194,7 +194,8 @@ TEST(BuildMesh, WeldPositionsEqualsBruteForceDefinition) {
       for (int k = 0; k < 12; ++k) p.push_back(OpenMesh::Vec3d(0.7 + i * tol * 0.5, 0.1 + j * tol * 0.5, 0.3 + k * tol * 0.5));
   std::shuffle(p.begin(), p.end(), rng);
   const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
-  p.push_back({nan, 0, 0}), p.push_back({nan, 0, 0}), p.push_back({inf, 1, 1}), p.push_back({inf, 1, 1});
+  p.insert(p.begin(), OpenMesh::Vec3d(nan, 0, 0));  // a non-finite first position (the grid origin skips it)
+  p.push_back({nan, 0, 0}), p.push_back({inf, 1, 1}), p.push_back({inf, 1, 1}), p.push_back({-inf, 0, 0});
   auto brute = [&](const std::vector<OpenMesh::Vec3d>& q, double t) {
     std::vector<int32_t> rep(q.size());
     std::vector<int32_t> reps;
