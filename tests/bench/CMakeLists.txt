@@ -12,6 +12,9 @@ if(LODGRAPH_BENCH_SOURCES)
     target_compile_definitions(lodgraph_bench PRIVATE LODGRAPH_HAVE_MESHOPTIMIZER=1)
   endif()
   target_include_directories(lodgraph_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # One all-macro Simplify, for instruction counts under callgrind (callgrind_simplify.sh).
+  add_executable(lodgraph_simplify_once simplify_once.cpp)
+  target_link_libraries(lodgraph_simplify_once PRIVATE lodgraph)
   add_custom_target(bench
     COMMAND lodgraph_bench --benchmark_counters_tabular=true $ENV{LODGRAPH_BENCH_ARGS}
     DEPENDS lodgraph_bench WORKING_DIRECTORY ${CMAKE_BINARY_DIR} USES_TERMINAL)
