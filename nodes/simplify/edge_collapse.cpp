@@ -905,8 +905,8 @@ class Simplifier {
       aAfter_.push_back(0.0);
     }
     const bool moveTo = !(p == P(to));
-    // Lengths first (the common rejection, and cheap), then flips.
-    if (!lengthsOk(from, to, p) || (moveTo && !lengthsOk(to, from, p))) return ++st_.rejectedLength, false;
+    // Lengths first (the common rejection, and cheap; the very test queue() applies), then flips.
+    if (!lengthsLegal(e)) return ++st_.rejectedLength, false;
     int bad = 0;  // 2: flip
     auto visit = [&](uint32_t v) {
       const Vec3 pv = P(v);

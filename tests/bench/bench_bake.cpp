@@ -56,10 +56,10 @@ static void BM_BakeOakMedium(benchmark::State& state) {
 static void BM_BakeOakMediumCentroidOnly(benchmark::State& state) {  // baseline: one lookup per face
   runBake(state, test::assetPath("oak_medium/oak_medium.obj"), 1);
 }
-static void BM_BakeOakFilm(benchmark::State& state) { runBake(state, "/work/bench_assets/oak_film/oak_film.obj", 256); }
+static void BM_BakeOakFilm(benchmark::State& state) { runBake(state, lodgraph::test::benchAssetPath("oak_film/oak_film.obj"), 256); }
 // The default cap (BakeOptions::maxSamples = 64), side by side with 256 above.
 static void BM_BakeOakFilmDefaultCap(benchmark::State& state) {
-  runBake(state, "/work/bench_assets/oak_film/oak_film.obj", bake::BakeOptions{}.maxSamples);
+  runBake(state, lodgraph::test::benchAssetPath("oak_film/oak_film.obj"), bake::BakeOptions{}.maxSamples);
 }
 
 BENCHMARK(BM_BakeOakMedium)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(1.0);

@@ -19,6 +19,7 @@
 #include "io/mesh_soup.hpp"
 #include "io/obj_reader.hpp"
 #include "../unit/test_classify_support.hpp"
+#include "test_support.hpp"
 
 using namespace lodgraph;
 
@@ -40,8 +41,7 @@ struct BenchMesh {
 
 const BenchMesh* oak() {
   static std::unique_ptr<BenchMesh> m = [] {
-    std::string path = "/work/bench_assets/oak_film/oak_film.obj";
-    if (const char* e = std::getenv("LODGRAPH_BENCH_OAK")) path = e;
+    const std::string path = lodgraph::test::benchAssetPath("oak_film/oak_film.obj");
     if (!std::filesystem::exists(path)) return std::unique_ptr<BenchMesh>();
     Interrupter intr;
     io::MeshSoup soup = io::readObj(path, intr);
@@ -64,7 +64,7 @@ const BenchMesh* oak() {
 void BM_ClassifyOak(benchmark::State& state) {
   const BenchMesh* m = oak();
   if (!m) {
-    state.SkipWithError("missing /work/bench_assets/oak_film/oak_film.obj (set LODGRAPH_BENCH_OAK)");
+    state.SkipWithError(("missing " + lodgraph::test::benchAssetPath("oak_film/oak_film.obj") + " (set LODGRAPH_BENCH_ASSETS)").c_str());
     return;
   }
   const double r = state.range(0) == 0 ? 2 * m->meanEdge : m->diag / double(state.range(0));

@@ -26,8 +26,7 @@ const Mesh* evalAsset(int which, benchmark::State& state) {
   if (which == 0) {
     path = lodgraph::test::assetPath("oak_medium/oak_medium.obj");
   } else {
-    const char* e = std::getenv("LODGRAPH_BENCH_ASSETS");
-    path = (e ? std::string(e) : std::string(LODGRAPH_SOURCE_DIR) + "/../bench_assets") + "/oak_film/oak_film.obj";
+    path = lodgraph::test::benchAssetPath("oak_film/oak_film.obj");
   }
   if (!std::filesystem::exists(path)) {
     state.SkipWithError(("missing asset " + path).c_str());

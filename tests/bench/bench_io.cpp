@@ -18,8 +18,7 @@ namespace {
 
 std::string ioAsset(int which) {
   if (which == 0) return lodgraph::test::assetPath("oak_medium/oak_medium.obj");
-  const char* e = std::getenv("LODGRAPH_BENCH_ASSETS");
-  return (e ? std::string(e) : std::string(LODGRAPH_SOURCE_DIR) + "/../bench_assets") + "/oak_film/oak_film.obj";
+  return lodgraph::test::benchAssetPath("oak_film/oak_film.obj");
 }
 
 // readMeshFile, default options (weld at 1e-6 x bounding-box diagonal). Arg: asset (0 oak_medium, 1 oak_film).

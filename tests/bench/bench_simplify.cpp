@@ -59,9 +59,7 @@ std::shared_ptr<Mesh> makeIcosphere(int levels) {
 std::string assetFile(int which) {
   if (which == 0) return lodgraph::test::assetPath("oak_medium/oak_medium.obj");
   if (which == 1) return lodgraph::test::assetPath("spot/spot_triangulated.obj");
-  const char* e = std::getenv("LODGRAPH_BENCH_ASSETS");
-  std::string dir = e ? e : std::string(LODGRAPH_SOURCE_DIR) + "/../bench_assets";
-  return dir + "/oak_film/oak_film.obj";
+  return lodgraph::test::benchAssetPath("oak_film/oak_film.obj");
 }
 const char* assetName(int which) {
   return which == 0 ? "oak_medium" : which == 1 ? "spot" : which == 2 ? "oak_film" : "icosphere7";

@@ -3,7 +3,7 @@
 //
 //   lodgraph_bench --benchmark_filter=Voxel --benchmark_counters_tabular=true
 //
-// Scenes: oak_medium (../shared/assets) and the ~280k-triangle oak (/work/bench_assets/oak_film) at
+// Scenes: oak_medium (../shared/assets) and the ~280k-triangle oak (benchAssetPath("oak_film"): LODGRAPH_BENCH_ASSETS or <source>/../bench_assets) at
 // 256, 128 and 64 voxels along the bounding box's longest side. A representative subset of the
 // candidate voxels (every k-th in coordinate order, at most kMaxVoxels) is traced per case; the
 // counters report the full level's voxel count and the seconds the whole level would take at the
@@ -26,6 +26,7 @@
 #include "voxel/density_fit.hpp"
 #include "lodgraph/data/volume.hpp"
 #include "voxel/voxel_embree.hpp"
+#include "test_support.hpp"
 
 using namespace lodgraph;
 using namespace lodgraph::voxel;
@@ -47,10 +48,8 @@ struct Case {
 };
 
 std::string scenePath(const std::string& name) {
-  if (name == "oak_film") return "/work/bench_assets/oak_film/oak_film.obj";
-  const char* e = std::getenv("LODGRAPH_SHARED_DIR");
-  std::string shared = e ? e : LODGRAPH_SHARED_DIR;
-  return shared + "/assets/oak_medium/oak_medium.obj";
+  if (name == "oak_film") return lodgraph::test::benchAssetPath("oak_film/oak_film.obj");
+  return lodgraph::test::assetPath("oak_medium/oak_medium.obj");
 }
 
 std::map<std::string, std::shared_ptr<Mesh>>& benchMeshes() {

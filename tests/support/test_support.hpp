@@ -17,6 +17,13 @@ inline std::string sharedDir() {
 
 inline std::string assetPath(const std::string& rel) { return sharedDir() + "/assets/" + rel; }
 
+// The benchmarks' large assets, not in ../shared (e.g. oak_film/oak_film.obj, the ~280k-triangle eztree oak):
+// $LODGRAPH_BENCH_ASSETS/rel, default <source>/../bench_assets/rel.
+inline std::string benchAssetPath(const std::string& rel) {
+  const char* e = std::getenv("LODGRAPH_BENCH_ASSETS");
+  return (e ? std::string(e) : std::string(LODGRAPH_SOURCE_DIR) + "/../bench_assets") + "/" + rel;
+}
+
 // A fresh empty temporary directory, removed by the destructor.
 struct TempDir {
   std::filesystem::path path;
