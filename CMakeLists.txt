@@ -11,6 +11,7 @@ endif()
 option(LODGRAPH_BUILD_TESTS "Build the test suite" ON)
 option(LODGRAPH_BUILD_BENCH "Build the Google Benchmark harness (tests/bench)" ON)
 option(LODGRAPH_SANITIZE "Build with ASan + UBSan" OFF)
+option(LODGRAPH_TBBMALLOC "Link the executables (CLI, tests, benchmarks) with TBB's malloc proxy (see below)" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -105,6 +106,22 @@ if(LODGRAPH_SANITIZE)
 endif()
 add_library(lodgraph::lodgraph ALIAS lodgraph)
 
+# --- the executables' allocator ------------------------------------------------------------------
+# TBB's scalable allocator replaces malloc/new process-wide (tbbmalloc_proxy), as OpenVDB recommends for its
+# tools and as DCC hosts do with theirs (jemalloc, tbbmalloc). glibc's malloc hands every large block back to the
+# kernel on free, so each large array a stage allocates (meshes, records, grids: tens of MB per node) is page
+# faulted in again on first touch; tbbmalloc keeps and reuses them (Simplify node on a 280k-face tree: the output
+# mesh build 63 -> 40 ms, tests/bench/simplify_once.cpp). The libraries themselves do not link it: a host
+# application keeps its own allocator. Off with the sanitizers (ASan replaces malloc itself) and for fuzzing.
+# `lodgraph --version` names the allocator in use (allocatorName(), from where malloc resolves at run time).
+add_library(lodgraph_allocator INTERFACE)
+if(LODGRAPH_TBBMALLOC AND NOT LODGRAPH_SANITIZE AND NOT LODGRAPH_FUZZ)
+  # --no-as-needed: nothing references the proxy's symbols by name, the linker would drop it otherwise.
+  target_link_libraries(lodgraph_allocator INTERFACE "-Wl,--push-state,--no-as-needed" TBB::tbbmalloc_proxy
+    "-Wl,--pop-state")
+  target_compile_definitions(lodgraph_allocator INTERFACE LODGRAPH_TBBMALLOC=1)
+endif()
+
 # --- cli/: the lodgraph executable -----------------------------------------------------------
 # The default graphs of `lodgraph lod`, embedded from examples/ (so the binary and the examples
 # can never disagree).
@@ -123,7 +140,7 @@ file(GLOB LODGRAPH_CLI_SOURCES CONFIGURE_DEPENDS cli/*.cpp)
 add_executable(lodgraph_cli ${LODGRAPH_CLI_SOURCES})
 set_target_properties(lodgraph_cli PROPERTIES OUTPUT_NAME lodgraph
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
-target_link_libraries(lodgraph_cli PRIVATE lodgraph CLI11::CLI11)
+target_link_libraries(lodgraph_cli PRIVATE lodgraph_allocator lodgraph CLI11::CLI11)
 target_include_directories(lodgraph_cli PRIVATE ${LODGRAPH_GEN_DIR})
 target_compile_definitions(lodgraph_cli PRIVATE
   LODGRAPH_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

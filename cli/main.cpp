@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
   app.footer(kExitHelp);
   // Usage errors are one line, like every other error ("error: <what>"), so scripts can grep them.
   app.failure_message([](const CLI::App*, const CLI::Error& e) { return "error: " + std::string(e.what()) + " (see --help)\n"; });
-  app.set_version_flag("--version", std::string("lodgraph ") + versionString());
+  app.set_version_flag("--version", std::string("lodgraph ") + versionString() + " (allocator " + allocatorName() + ")");
   app.require_subcommand(1);
   std::vector<std::string> plugins;
   app.add_option("--plugin", plugins, "Load node types from a plugin (.so or a directory of them); also LODGRAPH_PLUGIN_PATH")

@@ -26,7 +26,7 @@ file(GLOB LODGRAPH_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/un
 foreach(_src ${LODGRAPH_TEST_SOURCES})
   get_filename_component(_name ${_src} NAME_WE)
   add_executable(${_name} ${_src})
-  target_link_libraries(${_name} PRIVATE lodgraph lodgraph_testsupport GTest::gtest GTest::gtest_main
+  target_link_libraries(${_name} PRIVATE lodgraph_allocator lodgraph lodgraph_testsupport GTest::gtest GTest::gtest_main
     embree OpenImageIO::OpenImageIO PkgConfig::OCIO)
   add_dependencies(${_name} lodgraph_cli lodgraph_test_testnodes lodgraph_test_bad_abi)
   foreach(_p ${LODGRAPH_PLUGIN_DIRS})

@@ -1,7 +1,11 @@
 // One Simplify of an asset with every face macro (the BM_Simplify all-macro case), for instruction-level
 // profiles: tests/bench/callgrind_simplify.sh runs it under callgrind, counting Simplifier::run only (set-up and
 // collapse loop). Instruction and simulated cache-miss counts are deterministic, unlike timings on a shared VM.
-// Usage: lodgraph_simplify_once <mesh file> <r as a fraction of the bbox diagonal> <placement: 0 volume, 1 qem>
+// Usage: lodgraph_simplify_once <mesh file> <r as a fraction of the bbox diagonal> <placement: 0 volume, 1 qem> [N]
+// With N: the Simplify node's whole work (simplify, then the replay over its own input) N times after one load, for
+// sampling profilers (perf record), whose profile is then not dominated by reading the asset.
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 
@@ -12,8 +16,8 @@ using namespace lodgraph;
 namespace S = lodgraph::simplify;
 
 int main(int argc, char** argv) {
-  if (argc != 4) {
-    std::fprintf(stderr, "usage: %s MESH REL PLACEMENT(0 volume, 1 qem)\n", argv[0]);
+  if (argc != 4 && argc != 5) {
+    std::fprintf(stderr, "usage: %s MESH REL PLACEMENT(0 volume, 1 qem) [REPEATS]\n", argv[0]);
     return 2;
   }
   Interrupter intr;
@@ -24,7 +28,25 @@ int main(int argc, char** argv) {
   o.resolution = std::atof(argv[2]) * (hi - lo).norm();
   o.placement = std::atoi(argv[3]) ? S::Placement::Qem : S::Placement::Volume;
   S::Stats st;
-  S::simplifyMacroSurfaces(m, o, intr, &st);
+  if (argc == 5) {
+    // Best of N (wall clock, ms): set-up and loop (Stats), the rest of simplifyMacroSurfaces (input checks,
+    // output mesh), the replay.
+    double setup = 1e30, loop = 1e30, rest = 1e30, replay = 1e30;
+    for (int i = 0, n = std::atoi(argv[4]); i < n; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      auto rec = S::simplifyMacroSurfaces(m, o, intr, &st);
+      const auto t1 = std::chrono::steady_clock::now();
+      auto out = S::replayPrefilterOnInput(*rec, m, intr);
+      const auto t2 = std::chrono::steady_clock::now();
+      if (!out) return 1;
+      setup = std::min(setup, st.setupSeconds * 1e3), loop = std::min(loop, st.loopSeconds * 1e3);
+      rest = std::min(rest, std::chrono::duration<double, std::milli>(t1 - t0).count() - (st.setupSeconds + st.loopSeconds) * 1e3);
+      replay = std::min(replay, std::chrono::duration<double, std::milli>(t2 - t1).count());
+    }
+    std::printf("ms: setup %.2f loop %.2f rest %.2f replay %.2f\n", setup, loop, rest, replay);
+  } else {
+    S::simplifyMacroSurfaces(m, o, intr, &st);
+  }
   std::printf("faces %zu collapses %zu pops %zu evaluations %zu\n", st.inputFaces, st.collapses, st.heapPops, st.evaluations);
   return 0;
 }

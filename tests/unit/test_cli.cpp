@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "lodgraph/lodgraph.hpp"
 #include "test_support.hpp"
 
 using lodgraph::test::TempDir;
@@ -49,6 +50,21 @@ const char* kGraph = R"({
 })";
 
 }  // namespace
+
+// The executables' allocator (CMakeLists.txt, LODGRAPH_TBBMALLOC): the CLI and this test binary link the same
+// lodgraph_allocator target, and --version names the allocator malloc actually resolves to at run time.
+TEST(Cli, VersionNamesTheAllocatorInUse) {
+#ifdef LODGRAPH_TBBMALLOC
+  const std::string expected = "tbbmalloc";
+#else
+  const std::string expected = "system";
+#endif
+  EXPECT_EQ(std::string(lodgraph::allocatorName()), expected);
+  TempDir t;
+  const Result r = cli("--version", t.str(), false);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("(allocator " + expected + ")"), std::string::npos) << r.out;
+}
 
 TEST(Cli, RunValidateAndExitCodes) {
   TempDir t;

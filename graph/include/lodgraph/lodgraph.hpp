@@ -15,4 +15,7 @@
 
 namespace lodgraph {
 const char* versionString();
+// The allocator malloc resolves to in this process: "tbbmalloc" (the executables' default, see CMakeLists.txt
+// LODGRAPH_TBBMALLOC), "jemalloc", or "system" (glibc's). Found at run time (dladdr of malloc), not from a build flag.
+const char* allocatorName();
 }
