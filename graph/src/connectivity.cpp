@@ -2,6 +2,8 @@
 // arrays, see lodgraph/data/connectivity.hpp.
 #include "lodgraph/data/connectivity.hpp"
 
+#include <cstring>
+#include <type_traits>
 #include <utility>
 
 namespace lodgraph {
@@ -16,7 +18,7 @@ TriConnectivityBuilder::TriConnectivityBuilder(size_t nv, size_t nf) : vHe_(nv, 
   to_.reserve(nh), next_.reserve(nh), prev_.reserve(nh), face_.reserve(nh);
 }
 
-bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c) {
+bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* heOut) {
   const int32_t nv = int32_t(vHe_.size());
   if (a < 0 || b < 0 || c < 0 || a >= nv || b >= nv || c >= nv || a == b || b == c || a == c) return false;
   const int32_t vh[3] = {a, b, c};
@@ -92,11 +94,62 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c) {
       if (h == start) break;
     }
   }
+  if (heOut) heOut[0] = he[0], heOut[1] = he[1], heOut[2] = he[2];
   return true;
 }
 
+namespace {
+// True if OpenMesh's kernel stores vertices, halfedges (in pairs per edge) and faces as plain int records (vertex:
+// its halfedge; halfedge: face, to-vertex, next, prev; face: its halfedge), contiguously: checked once on a kernel
+// built through the API, so a different OpenMesh layout falls back to the per-element setters.
+bool kernelLayoutMatches() {
+  static const bool ok = [] {
+    using Edge = std::remove_reference_t<decltype(std::declval<TriMesh&>().edge(TriMesh::EdgeHandle(0)))>;
+    using Vertex = std::remove_reference_t<decltype(std::declval<TriMesh&>().vertex(VH(0)))>;
+    using Face = std::remove_reference_t<decltype(std::declval<TriMesh&>().face(FH(0)))>;
+    if (sizeof(Edge) != 32 || sizeof(Vertex) != 4 || sizeof(Face) != 4) return false;
+    TriMesh m;
+    VH v[4];
+    for (auto& x : v) x = m.add_vertex(TriMesh::Point(0, 0, 0));
+    m.add_face(v[0], v[1], v[2]), m.add_face(v[0], v[2], v[3]);
+    const char* he = reinterpret_cast<const char*>(&m.edge(TriMesh::EdgeHandle(0)));
+    for (size_t h = 0; h < m.n_halfedges(); ++h) {
+      const HH hh{int(h)};
+      int32_t raw[4];
+      std::memcpy(raw, he + 16 * h, 16);
+      if (raw[0] != m.face_handle(hh).idx() || raw[1] != m.to_vertex_handle(hh).idx() ||
+          raw[2] != m.next_halfedge_handle(hh).idx() || raw[3] != m.prev_halfedge_handle(hh).idx())
+        return false;
+    }
+    for (size_t i = 0; i < m.n_vertices(); ++i) {
+      int32_t raw;
+      std::memcpy(&raw, reinterpret_cast<const char*>(&m.vertex(VH(0))) + 4 * i, 4);
+      if (raw != m.halfedge_handle(VH(int(i))).idx()) return false;
+    }
+    for (size_t i = 0; i < m.n_faces(); ++i) {
+      int32_t raw;
+      std::memcpy(&raw, reinterpret_cast<const char*>(&m.face(FH(0))) + 4 * i, 4);
+      if (raw != m.halfedge_handle(FH(int(i))).idx()) return false;
+    }
+    return true;
+  }();
+  return ok;
+}
+}  // namespace
+
 void TriConnectivityBuilder::writeTo(TriMesh& om) const {
   om.resize(vHe_.size(), to_.size() / 2, fHe_.size());
+  if (kernelLayoutMatches()) {
+    // One sequential pass per array into the kernel's storage (the setters cost a handle check and, for next, a
+    // scattered write of the next halfedge's prev: prev_ already holds it).
+    if (!to_.empty()) {
+      int32_t* d = reinterpret_cast<int32_t*>(&om.edge(TriMesh::EdgeHandle(0)));
+      for (size_t h = 0, n = to_.size(); h < n; ++h, d += 4) d[0] = face_[h], d[1] = to_[h], d[2] = next_[h], d[3] = prev_[h];
+    }
+    if (!vHe_.empty()) std::memcpy(&om.vertex(VH(0)), vHe_.data(), vHe_.size() * 4);
+    if (!fHe_.empty()) std::memcpy(&om.face(FH(0)), fHe_.data(), fHe_.size() * 4);
+    return;
+  }
   for (size_t v = 0; v < vHe_.size(); ++v) om.set_halfedge_handle(VH(int(v)), HH(vHe_[v]));
   for (size_t h = 0; h < to_.size(); ++h) {
     const HH hh{int(h)};

@@ -1151,12 +1151,15 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
   {
-    const OpenMesh::Vec3d* pts = iom.points();
-    for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) {
-      const double* p = pts[v].data();
-      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-        throw InputError("Simplify: vertex " + std::to_string(v) + " has a non-finite position", in.sourceName);
-    }
+    // x - x is 0 exactly for every finite x, NaN for inf and NaN: one branch-free pass, then the first bad vertex.
+    const double* pts = iom.points()->data();
+    const size_t n3 = 3 * iom.n_vertices();
+    double acc = 0;
+    for (size_t i = 0; i < n3; ++i) acc += pts[i] - pts[i];
+    if (acc != 0)
+      for (size_t i = 0; i < n3; ++i)
+        if (!std::isfinite(pts[i]))
+          throw InputError("Simplify: vertex " + std::to_string(i / 3) + " has a non-finite position", in.sourceName);
   }
 
   Stats localStats;
@@ -1202,47 +1205,54 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   rec->outCornerSource.resize(nfo * 3);
   // Connectivity: exactly what OpenMesh's sequential add_face(c2, c0, c1) over the surviving faces in input
   // order gives (as deserializeMesh: the same edge/halfedge numbering, boundary links and vertex halfedges,
-  // which the next level's edge ids depend on), computed by TriConnectivityBuilder (lodgraph/data/connectivity.hpp) on plain arrays and written
-  // into the kernel in bulk (add_face itself was ~2 us per collapse on oak_film). Then the per-face and
-  // per-corner properties through their arrays.
+  // which the next level's edge ids depend on), computed by TriConnectivityBuilder (lodgraph/data/connectivity.hpp)
+  // on plain arrays and written into the kernel in bulk (add_face itself was ~2 us per collapse on oak_film). The
+  // per-face and per-corner data are written in the same pass over the faces, through plain arrays: output corner k
+  // of face f is input corner k of F (its halfedge he[k] from addFace), so its UV is that input corner's.
   {
     TriConnectivityBuilder b(size_t(nvo), nfo);
+    std::vector<uint8_t> mac(nfo);
+    std::vector<int32_t> src(nfo);
+    std::vector<OpenMesh::Vec2f> uv;
+    uv.reserve(2 * (nfo + size_t(nvo) + 16));  // the builder's bound on the halfedges
+    const uint8_t* imac = in.macro.values().data();
+    const int32_t* isrc = in.source.values().data();
+    const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+    int32_t* fmap = rec->faceMap.data();
+    uint32_t* ofs = rec->outFaceSource.data();
+    uint32_t* ocs = rec->outCornerSource.data();
     size_t f = 0;
     for (size_t F = 0; F < nf; ++F) {
       if (!s.faceAlive_[F]) continue;
       const uint32_t* c = &s.gfv_[3 * F];
-      const int32_t c0 = newV[c[0]], c1 = newV[c[1]], c2 = newV[c[2]];
-      if (!b.addFace(c2, c0, c1))
+      int32_t he[3];
+      if (!b.addFace(newV[c[2]], newV[c[0]], newV[c[1]], he))
         throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
-      rec->faceMap[F] = int32_t(f);
-      rec->outFaceSource[f++] = uint32_t(F);
+      fmap[F] = int32_t(f);
+      ofs[f] = uint32_t(F);
+      mac[f] = imac[F];
+      src[f] = isrc[F];
+      const size_t nh = b.halfedgeCount();
+      if (uv.size() < nh) uv.resize(nh, OpenMesh::Vec2f(0.f, 0.f));  // new edges' halfedges (boundary ones: 0, 0)
+      HH ih = iom.halfedge_handle(FH(int(F)));
+      for (int k = 0; k < 3; ++k) {
+        uv[size_t(he[k])] = itc[ih.idx()];
+        ih = iom.next_halfedge_handle(ih);
+        ocs[3 * f + k] = uint32_t(3 * F + k);
+      }
+      ++f;
     }
     b.writeTo(om);
-    geo->resizeAttributes();
+    // The kernel's per-halfedge UV property and the macro / source columns take the arrays built above.
+    std::vector<OpenMesh::Vec2f>& otc = om.property(om.halfedge_texcoords2D_pph()).data_vector();
+    if (uv.size() != otc.size()) throw ComputeError("Simplify: internal error, halfedge count");
+    otc.swap(uv);
+    geo->macro.values().swap(mac);
+    geo->source.values().swap(src);
+    geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
     OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
     for (size_t v = 0; v < nv; ++v)
       if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
-  }
-  {
-    uint8_t* mac = geo->macro.values().data();
-    int32_t* src = geo->source.values().data();
-    const uint8_t* imac = in.macro.values().data();
-    const int32_t* isrc = in.source.values().data();
-    const OpenMesh::Vec2f* itc = iom.htexcoords2D();
-    OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
-    for (size_t f = 0; f < nfo; ++f) {
-      const uint32_t F = rec->outFaceSource[f];
-      // The default reflectance (resizeAttributes), macro and source from the input face.
-      mac[f] = imac[F];
-      src[f] = isrc[F];
-      HH h = om.halfedge_handle(FH(int(f)));
-      HH ih = iom.halfedge_handle(FH(int(F)));
-      for (int k = 0; k < 3; ++k) {
-        otc[h.idx()] = itc[ih.idx()];
-        h = om.next_halfedge_handle(h), ih = iom.next_halfedge_handle(ih);
-        rec->outCornerSource[3 * f + k] = uint32_t(3 * F + k);
-      }
-    }
   }
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();

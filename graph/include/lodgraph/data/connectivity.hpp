@@ -23,9 +23,11 @@ class TriConnectivityBuilder {
   // nv vertices (ids 0..nv-1), room for nf faces (a hint: more may be added).
   TriConnectivityBuilder(size_t nv, size_t nf);
   // add_face(a, b, c). false: add_face would have refused the face (complex vertex or edge, failed patch
-  // re-linking), or the ids are out of range or not distinct; nothing is changed then.
-  bool addFace(int32_t a, int32_t b, int32_t c);
+  // re-linking), or the ids are out of range or not distinct; nothing is changed then. `he`, if given, receives
+  // the face's halfedges: he[0] points to b (the face's halfedge), he[1] to c, he[2] to a.
+  bool addFace(int32_t a, int32_t b, int32_t c, int32_t* he = nullptr);
   size_t faceCount() const { return fHe_.size(); }
+  size_t halfedgeCount() const { return to_.size(); }
   // The halfedge of face f: the one pointing to the face's second vertex (b of addFace(a, b, c)), so the
   // face's corners from its halfedge are b, c, a.
   int32_t faceHalfedge(size_t f) const { return fHe_[f]; }
