@@ -87,6 +87,17 @@ TopologyHashes Mesh::topologyHashes() const {
   return topo_->hashes;
 }
 
+bool Mesh::memoizedTopologyHashes(TopologyHashes* out) const {
+  std::lock_guard<std::mutex> lock(topo_->mutex);
+  if (topo_->hashed) *out = topo_->hashes;
+  return topo_->hashed;
+}
+
+void Mesh::memoizeTopologyHashes(const TopologyHashes& h) const {
+  std::lock_guard<std::mutex> lock(topo_->mutex);
+  topo_->hashes = h, topo_->hashed = true;
+}
+
 TriMesh::FaceHandle Mesh::addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHandle b, TriMesh::VertexHandle c) {
   auto f = editOm().add_face(a, b, c);
   if (f.is_valid()) resizeAttributes();

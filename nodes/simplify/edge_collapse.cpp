@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -597,9 +598,14 @@ class Simplifier {
     faceAlive_.assign(nf, 1);
     enum : uint8_t { kLocked = 1, kHasFace = 2, kActive = 4 };
     std::vector<uint8_t> vs(nv, 0);
-    // rec.inGeometry and rec.inUv (= in.topologyHashes()) from the same pass (no deleted faces: checked).
+    // rec.inGeometry and rec.inUv (= in.topologyHashes()) from the same pass (no deleted faces: checked), unless
+    // the input's are memoized; then memoized on the input (a replay over a mesh sharing its topology, such as the
+    // same geometry baked, then checks it for free).
     const OpenMesh::Vec2f* itc = iom_.htexcoords2D();
-    TopologyHasher th(nv, iom_.points(), nf);
+    TopologyHashes hashes;
+    const bool memo = in_.memoizedTopologyHashes(&hashes);
+    std::optional<TopologyHasher> th;
+    if (!memo) th.emplace(nv, iom_.points(), nf);
     for (size_t f = 0; f < nf; ++f) {
       HH h = iom_.halfedge_handle(FH(int(f)));
       const uint8_t lockAll = macro[f] ? 0 : kLocked;
@@ -608,14 +614,14 @@ class Simplifier {
       for (uint32_t k = 0; k < 3; ++k) {
         const uint32_t v = uint32_t(iom_.to_vertex_handle(h).idx());
         gfv_[3 * f + k] = v;
-        th.corner(v, itc[h.idx()]);
+        if (!memo) th->corner(v, itc[h.idx()]);
         vs[v] |= kHasFace | lockAll;
         if (!iom_.face_handle(iom_.opposite_halfedge_handle(h)).is_valid()) vs[v] |= kLocked, vs[prevV] |= kLocked;
         prevV = v;
         h = iom_.next_halfedge_handle(h);
       }
     }
-    const TopologyHashes hashes = th.digest();
+    if (!memo) hashes = th->digest(), in_.memoizeTopologyHashes(hashes);
     rec_.inGeometry = hashes.geometry, rec_.inUv = hashes.uv;
     for (size_t v = 0; v < nv; ++v) {
       if (!(vs[v] & kHasFace)) vs[v] |= kLocked;

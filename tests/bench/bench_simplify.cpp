@@ -101,6 +101,15 @@ const Case* getCase(int which, bool classified, double rel, benchmark::State& st
   return (cache[key] = std::move(c)).get();
 }
 
+// A copy of `m` whose topology is its own and has no memoized hashes (as a mesh freshly read or built by a
+// stage that edits geometry): a replay over it pays the full input check (the topology hash walk), a
+// simplification its hashing (the Simplifier hashes an unhashed input in its corner pass and memoizes the result).
+Mesh unhashedCopy(const Mesh& m) {
+  Mesh c(m);
+  c.editOm();  // copies the shared topology; the copy's hashes are computed on first use
+  return c;
+}
+
 void BM_Simplify(benchmark::State& state) {
   const int which = int(state.range(0));
   const bool classified = state.range(1) != 0;
@@ -116,8 +125,11 @@ void BM_Simplify(benchmark::State& state) {
   S::Stats st;
   double loop = 1e30, setup = 1e30;
   for (auto _ : state) {  // what the Simplify node does: simplify, then replay over its own input (no re-hash)
-    auto rec = S::simplifyMacroSurfaces(*c->mesh, o, intr, &st);
-    auto out = S::replayPrefilterOnInput(*rec, *c->mesh, intr);
+    state.PauseTiming();
+    const Mesh in = unhashedCopy(*c->mesh);  // a fresh input each time: the simplification pays its hashing
+    state.ResumeTiming();
+    auto rec = S::simplifyMacroSurfaces(in, o, intr, &st);
+    auto out = S::replayPrefilterOnInput(*rec, in, intr);
     benchmark::DoNotOptimize(out.get());
     loop = std::min(loop, st.loopSeconds), setup = std::min(setup, st.setupSeconds);
   }
@@ -142,14 +154,6 @@ void BM_Simplify(benchmark::State& state) {
       benchmark::Counter(double(st.inputFaces), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
-// A copy of `m` whose topology is its own and has no memoized hashes (as a mesh freshly read or built by a
-// stage that edits geometry): a replay over it pays the full input check (the topology hash walk).
-Mesh unhashedCopy(const Mesh& m) {
-  Mesh c(m);
-  c.editOm();  // copies the shared topology; the copy's hashes are computed on first use
-  return c;
-}
-
 // Replay of the record over the mesh's attributes (PrefilterReplay: checked replay) and its speed-up over one
 // full simplification (the Simplify node: simplify + replay over its own input, replayPrefilterOnInput) timed in
 // the same run. replay_ms / speedup: the input's topology hashes are memoized (computed once per topology: a mesh
@@ -168,9 +172,10 @@ void BM_Replay(benchmark::State& state) {
   double full = 1e30;
   std::shared_ptr<CollapseRecord> rec;
   for (int i = 0; i < 3; ++i) {
+    const Mesh in = unhashedCopy(*c->mesh);  // unhashed input: the simplification pays its hashing
     const double t0 = cpuSeconds();
-    rec = S::simplifyMacroSurfaces(*c->mesh, o, intr);
-    auto out = S::replayPrefilterOnInput(*rec, *c->mesh, intr);  // the Simplify node's work
+    rec = S::simplifyMacroSurfaces(in, o, intr);
+    auto out = S::replayPrefilterOnInput(*rec, in, intr);  // the Simplify node's work
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }
@@ -245,9 +250,10 @@ void BM_ReplayLevels(benchmark::State& state) {
   double full = 1e30;
   std::shared_ptr<CollapseRecord> rec;
   for (int i = 0; i < 3; ++i) {
+    const Mesh in = unhashedCopy(*L.mesh);  // unhashed input: the simplification pays its hashing
     const double t0 = cpuSeconds();
-    rec = S::simplifyMacroSurfaces(*L.mesh, o, intr, &st);
-    auto out = S::replayPrefilterOnInput(*rec, *L.mesh, intr);  // the Simplify node's work
+    rec = S::simplifyMacroSurfaces(in, o, intr, &st);
+    auto out = S::replayPrefilterOnInput(*rec, in, intr);  // the Simplify node's work
     benchmark::DoNotOptimize(out.get());
     full = std::min(full, cpuSeconds() - t0);
   }

@@ -745,6 +745,42 @@ TEST(Simplify, ReplayPlanMatchesRecord) {
   EXPECT_TRUE(none->plan->rowFace.empty());
 }
 
+// The Simplifier hashes an unhashed input in its corner pass and memoizes the hashes on the input's topology (so a
+// replay over a mesh sharing it checks for free); they equal the hashes by definition (computed on a copy of the
+// topology), and a memoized input (hashing skipped) gives the same record bytes.
+TEST(Simplify, MemoizesInputHashesAndSkipsHashingWhenMemoized) {
+  Mesh m = makeSphere(4, 0.01, 20);
+  Interrupter intr;
+  S::Options o;
+  o.resolution = 0.25;
+  TopologyHashes memo;
+  ASSERT_FALSE(m.memoizedTopologyHashes(&memo));
+  auto rec = S::simplifyMacroSurfaces(m, o, intr);
+  ASSERT_TRUE(m.memoizedTopologyHashes(&memo));
+  Mesh fresh = m;
+  fresh.editOm();  // a topology of its own: copied, without the memo
+  TopologyHashes unused;
+  ASSERT_FALSE(fresh.sharesTopologyWith(m));
+  ASSERT_FALSE(fresh.memoizedTopologyHashes(&unused));
+  const TopologyHashes byDefinition = fresh.topologyHashes();
+  EXPECT_EQ(memo, byDefinition);
+  EXPECT_EQ(rec->inGeometry, byDefinition.geometry);
+  EXPECT_EQ(rec->inUv, byDefinition.uv);
+  auto bytes = [](const CollapseRecord& r) {
+    ByteWriter w;
+    serializeCollapseRecord(r, w);
+    return w.bytes();
+  };
+  auto again = S::simplifyMacroSurfaces(m, o, intr);  // memoized input: the hasher is skipped
+  EXPECT_EQ(bytes(*again), bytes(*rec));
+  // A wrong memo is what the record then carries (the memo is trusted, as documented): the skip path is real.
+  Mesh lied = fresh;
+  TopologyHashes wrong = byDefinition;
+  wrong.geometry = Hash128{};
+  lied.memoizeTopologyHashes(wrong);
+  EXPECT_EQ(S::simplifyMacroSurfaces(lied, o, intr)->inGeometry, Hash128{});
+}
+
 // The replay's output shares the record geometry's topology (no copy) when the attributed mesh has the
 // record's corner UVs; with other UVs on the same geometry (a UV edit) the output gets its own topology with
 // those UVs, and the record is left as it was. The record carries both input hashes.

@@ -165,6 +165,12 @@ class Mesh {
   // Hashes of the topology, computed on first use and memoized on the (shared) topology; deserializeMesh
   // computes them while reading. Thread-safe on a const Mesh.
   TopologyHashes topologyHashes() const;
+  // The memoized hashes, if they were computed already (nothing is computed here): true and *out set.
+  bool memoizedTopologyHashes(TopologyHashes* out) const;
+  // Memoizes h as this topology's hashes: only for a caller that has just computed them by the definition
+  // (TopologyHasher over this very topology, as the Simplifier's corner pass does), so that a later
+  // topologyHashes() on any Mesh sharing the topology (e.g. the baked mesh a PrefilterReplay checks) is free.
+  void memoizeTopologyHashes(const TopologyHashes& h) const;
 
   std::vector<Material> materials;
   std::string colorSpace;  // working colour space of the albedos (e.g. "lin_rec709", "ACEScg")
