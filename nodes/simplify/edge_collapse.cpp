@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <optional>
 #if defined(__SSE2__)
@@ -336,14 +337,16 @@ struct Sym3Solver {
 // Indexed 4-ary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
 // entries); ties are broken by the edge id, so the order is a strict total order (deterministic, and
 // independent of the heap's arity or layout). 4-ary: half the levels of a binary heap, and the 4
-// children of a node (16 bytes each) share one cache line.
+// children of a node (16 bytes each) share one cache line. Costs are finite and >= 0 (QEM, max(q, 0)), so
+// an item orders as one unsigned 128-bit integer: the cost's IEEE bits (monotone for non-negative doubles; -0
+// is stored as +0, equal to it) above the edge id, compared without branches.
 class EdgeHeap {
  public:
   void init(size_t n) { pos_.assign(n, kAbsent), h_.clear(), h_.reserve(n); }
   bool empty() const { return h_.empty(); }
   size_t size() const { return h_.size(); }
-  uint32_t top() const { return h_[0].e; }
-  double key(uint32_t e) const { return h_[pos_[e]].k; }
+  uint32_t top() const { return uint32_t(h_[0]); }
+  double key(uint32_t e) const { return costOf(h_[pos_[e]]); }
   bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
   void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
   // The item of e (after prefetch(e) had time to land): set(e) then does not wait on it.
@@ -351,7 +354,7 @@ class EdgeHeap {
     if (pos_[e] != kAbsent) __builtin_prefetch(&h_[pos_[e]]);
   }
   // Bulk load (then call heapify once).
-  void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back({k, e}); }
+  void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back(item(k, e)); }
   void heapify() {
     for (size_t i = h_.size() / 4 + 1; i-- > 0;)
       if (i < h_.size()) down(uint32_t(i));
@@ -363,10 +366,10 @@ class EdgeHeap {
       return;
     }
     const uint32_t i = pos_[e];
-    const double old = h_[i].k;
-    h_[i].k = k;
-    if (k < old) up(i);
-    else if (k > old) down(i);
+    const Item old = h_[i], now = item(k, e);
+    h_[i] = now;
+    if (now < old) up(i);
+    else if (old < now) down(i);
   }
   void remove(uint32_t e) {
     const uint32_t i = pos_[e];
@@ -375,26 +378,35 @@ class EdgeHeap {
     const Item last = h_.back();
     h_.pop_back();
     if (i == h_.size()) return;
-    h_[i] = last, pos_[last.e] = i;
+    h_[i] = last, pos_[uint32_t(last)] = i;
     up(i);
-    down(pos_[last.e]);
+    down(pos_[uint32_t(last)]);
   }
 
  private:
-  struct Item {
-    double k;
-    uint32_t e;
-  };
+  using Item = unsigned __int128;  // cost bits << 64 | edge id
   static constexpr uint32_t kAbsent = 0xffffffffu;
-  static bool less(const Item& a, const Item& b) { return a.k < b.k || (a.k == b.k && a.e < b.e); }
+  static Item item(double k, uint32_t e) {
+    uint64_t bits;
+    k += 0.0;  // -0 -> +0
+    std::memcpy(&bits, &k, 8);
+    return Item(bits) << 64 | e;
+  }
+  static double costOf(Item x) {
+    const uint64_t bits = uint64_t(x >> 64);
+    double k;
+    std::memcpy(&k, &bits, 8);
+    return k;
+  }
   void up(uint32_t i) {
     const Item x = h_[i];
     while (i > 0) {
       const uint32_t p = (i - 1) / 4;
-      if (!less(x, h_[p])) break;
-      h_[i] = h_[p], pos_[h_[i].e] = i, i = p;
+      const Item hp = h_[p];
+      if (!(x < hp)) break;
+      h_[i] = hp, pos_[uint32_t(hp)] = i, i = p;
     }
-    h_[i] = x, pos_[x.e] = i;
+    h_[i] = x, pos_[uint32_t(x)] = i;
   }
   void down(uint32_t i) {
     const Item x = h_[i];
@@ -402,16 +414,23 @@ class EdgeHeap {
     for (;;) {
       const uint32_t c0 = 4 * i + 1;
       if (c0 >= n) break;
-      uint32_t c = c0;
-      const uint32_t ce = std::min(c0 + 4, n);
-      for (uint32_t j = c0 + 1; j < ce; ++j)
-        if (less(h_[j], h_[c])) c = j;
-      if (!less(h_[c], x)) break;
-      h_[i] = h_[c], pos_[h_[i].e] = i, i = c;
+      const Item* ch = h_.children(i);  // items c0 .. c0 + 3: one line
+      uint32_t c = 0;
+      Item m = ch[0];
+      if (c0 + 4 <= n) {  // all four (the common case): three branch-free selections
+        const uint32_t c01 = ch[1] < ch[0] ? 1 : 0, c23 = ch[3] < ch[2] ? 3 : 2;
+        c = ch[c23] < ch[c01] ? c23 : c01;
+        m = ch[c];
+      } else {
+        for (uint32_t j = 1; c0 + j < n; ++j)
+          if (ch[j] < m) m = ch[j], c = j;
+      }
+      if (!(m < x)) break;
+      h_[i] = m, pos_[uint32_t(m)] = i, i = c0 + c;
     }
-    h_[i] = x, pos_[x.e] = i;
+    h_[i] = x, pos_[uint32_t(x)] = i;
   }
-  // Items at offset 3 of a 64-byte line: the children 4i+1..4i+4 of any node then fill one line.
+  // Items at offset 3 of a 64-byte line: the children 4i+1..4i+4 of any node i then fill line i + 1.
   struct alignas(64) Line {
     Item it[4];
   };
@@ -423,6 +442,7 @@ class EdgeHeap {
     bool empty() const { return n_ == 0; }
     Item& operator[](size_t i) { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
     const Item& operator[](size_t i) const { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
+    const Item* children(size_t i) const { return lines_[i + 1].it; }
     Item& back() { return (*this)[n_ - 1]; }
     void push_back(const Item& x) {
       if (((n_ + 3) >> 2) >= lines_.size()) lines_.emplace_back();
