@@ -924,6 +924,8 @@ class Simplifier {
     if ((P(from) - P(to)).sqrnorm() > r2_) return ownTooLong_ = true, ++st_.rejectedLength, false;
     if (cost > maxErr2_ * (quad_[from].area + quad_[to].area)) return ++st_.rejectedError, false;
     const uint32_t fl = h / 3, fr = opp_[h] / 3;
+    // Lengths first (the common rejection, and cheap; the very test queue() applies), then flips.
+    if (!lengthsLegal(e)) return ++st_.rejectedLength, false;
     faces_.clear(), aBefore_.clear(), aAfter_.clear(), nNew_.clear();
     for (uint32_t f : {fl, fr}) {
       faces_.push_back(f);
@@ -931,8 +933,6 @@ class Simplifier {
       aAfter_.push_back(0.0);
     }
     const bool moveTo = !(p == P(to));
-    // Lengths first (the common rejection, and cheap; the very test queue() applies), then flips.
-    if (!lengthsLegal(e)) return ++st_.rejectedLength, false;
     int bad = 0;  // 2: flip
     auto visit = [&](uint32_t v) {
       const Vec3 pv = P(v);
