@@ -377,6 +377,7 @@ TEST(Data, ConnectivityBuilderRefusesWhatAddFaceRefuses) {
   omerr().disable();  // add_face reports each refused face on stderr
   std::mt19937 rng(7);
   size_t refused = 0, accepted = 0;
+  std::vector<std::pair<int32_t, int>> heTo;  // (halfedge returned by addFace, the vertex it must point to)
   for (int trial = 0; trial < 400; ++trial) {
     const int nv = 4 + trial % 6;
     TriMesh ref;
@@ -393,12 +394,25 @@ TEST(Data, ConnectivityBuilderRefusesWhatAddFaceRefuses) {
         if (he.is_valid() && !ref.is_boundary(he)) addable = false;
       }
       const bool want = addable && ref.add_face(fv[0], fv[1], fv[2]).is_valid();
-      ASSERT_EQ(b.addFace(c[0], c[1], c[2]), want) << "trial " << trial << " face " << k;
+      int32_t he[3] = {-1, -1, -1};
+      ASSERT_EQ(b.addFace(c[0], c[1], c[2], he), want) << "trial " << trial << " face " << k;
       (want ? accepted : refused) += 1;
+      if (!want) continue;
+      // The face's halfedges as returned: he[0] is its halfedge (pointing to c1), then next: to c2, to c0.
+      const size_t fi = b.faceCount() - 1;
+      ASSERT_EQ(he[0], b.faceHalfedge(fi));
+      ASSERT_EQ(he[1], b.nextHalfedge(he[0]));
+      ASSERT_EQ(he[2], b.nextHalfedge(he[1]));
+      ASSERT_EQ(b.nextHalfedge(he[2]), he[0]);
+      ASSERT_LT(size_t(std::max({he[0], he[1], he[2]})), b.halfedgeCount());
+      heTo.push_back({he[0], c[1]}), heTo.push_back({he[1], c[2]}), heTo.push_back({he[2], c[0]});
     }
     TriMesh got;
     for (int i = 0; i < nv; ++i) got.add_vertex(ref.point(ref.vertex_handle(i)));
     b.writeTo(got);
+    for (const auto& [h, v] : heTo)  // each returned halfedge points to the corner it was returned for
+      ASSERT_EQ(got.to_vertex_handle(TriMesh::HalfedgeHandle(h)).idx(), v) << "trial " << trial;
+    heTo.clear();
     // Face halfedges: the builder's points to the face's second vertex; set the reference's the same way.
     for (auto f : ref.faces()) {
       auto h = ref.halfedge_handle(f);
