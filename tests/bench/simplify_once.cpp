@@ -29,14 +29,16 @@ int main(int argc, char** argv) {
   o.placement = std::atoi(argv[3]) ? S::Placement::Qem : S::Placement::Volume;
   S::Stats st;
   if (argc == 5) {
-    // Best of N (wall clock, ms): set-up and loop (Stats), the rest of simplifyMacroSurfaces (input checks,
-    // output mesh), the replay.
+    // Best of N (wall clock, ms): set-up and loop (Stats; the set-up includes hashing the input), the rest of
+    // simplifyMacroSurfaces (input checks, output mesh), the replay.
     double setup = 1e30, loop = 1e30, rest = 1e30, replay = 1e30;
     for (int i = 0, n = std::atoi(argv[4]); i < n; ++i) {
+      Mesh in = m;
+      in.editOm();  // a topology of its own without memoized hashes (as BM_Simplify): the node's cold case
       const auto t0 = std::chrono::steady_clock::now();
-      auto rec = S::simplifyMacroSurfaces(m, o, intr, &st);
+      auto rec = S::simplifyMacroSurfaces(in, o, intr, &st);
       const auto t1 = std::chrono::steady_clock::now();
-      auto out = S::replayPrefilterOnInput(*rec, m, intr);
+      auto out = S::replayPrefilterOnInput(*rec, in, intr);
       const auto t2 = std::chrono::steady_clock::now();
       if (!out) return 1;
       setup = std::min(setup, st.setupSeconds * 1e3), loop = std::min(loop, st.loopSeconds * 1e3);
