@@ -342,10 +342,16 @@ struct Sym3Solver {
 // is stored as +0, equal to it) above the edge id, compared without branches.
 class EdgeHeap {
  public:
-  void init(size_t n) { pos_.assign(n, kAbsent), h_.clear(), h_.reserve(n); }
+  // linear: the reference queue of Options::linearQueue (items unordered, the minimum found by a scan).
+  void init(size_t n, bool linear = false) { pos_.assign(n, kAbsent), h_.clear(), h_.reserve(n), linear_ = linear; }
   bool empty() const { return h_.empty(); }
   size_t size() const { return h_.size(); }
-  uint32_t top() const { return uint32_t(h_[0]); }
+  uint32_t top() const {
+    if (!linear_) return uint32_t(h_[0]);
+    Item m = h_[0];
+    for (size_t i = 1; i < h_.size(); ++i) m = h_[i] < m ? h_[i] : m;
+    return uint32_t(m);
+  }
   double key(uint32_t e) const { return costOf(h_[pos_[e]]); }
   bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
   void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
@@ -356,18 +362,20 @@ class EdgeHeap {
   // Bulk load (then call heapify once).
   void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back(item(k, e)); }
   void heapify() {
+    if (linear_) return;
     for (size_t i = h_.size() / 4 + 1; i-- > 0;)
       if (i < h_.size()) down(uint32_t(i));
   }
   void set(uint32_t e, double k) {
     if (pos_[e] == kAbsent) {
       append(e, k);
-      up(pos_[e]);
+      if (!linear_) up(pos_[e]);
       return;
     }
     const uint32_t i = pos_[e];
     const Item old = h_[i], now = item(k, e);
     h_[i] = now;
+    if (linear_) return;
     if (now < old) up(i);
     else if (old < now) down(i);
   }
@@ -379,6 +387,7 @@ class EdgeHeap {
     h_.pop_back();
     if (i == h_.size()) return;
     h_[i] = last, pos_[uint32_t(last)] = i;
+    if (linear_) return;
     up(i);
     down(pos_[uint32_t(last)]);
   }
@@ -456,6 +465,7 @@ class EdgeHeap {
   };
   Storage h_;
   std::vector<uint32_t> pos_;
+  bool linear_ = false;
 };
 
 // Volume sum of a free vertex v: X_v = sum over its faces f = (v, u, w) (counter-clockwise from v) of
@@ -718,7 +728,7 @@ class Simplifier {
     }
     es_.assign(nel, EdgeState());
     ef_.assign(nel, 0);
-    heap_.init(nel);
+    heap_.init(nel, opt_.linearQueue);
     if (vol)
       vsum_.assign(nl, Vec3(kStale, 0, 0));  // computed on first use (sums())
     for (uint32_t e = 0; e < nel; ++e) {

@@ -439,6 +439,34 @@ TEST(Simplify, RunsToCompletion) {
       }
 }
 
+// The 4-ary heap against a reference queue that finds the minimum (cost, edge id) by a linear scan: the same
+// collapses in the same order, so the same record bytes. The flat grid has exact cost ties (zero QEM cost on the
+// plane), so the tie break by edge id is exercised too.
+TEST(Simplify, HeapEqualsLinearScanQueue) {
+  Mesh sphere = makeSphere(3, 0.01, 26);
+  Mesh grid = makeGrid(24, 0.0, 4);
+  for (auto f : grid.om().faces())
+    if (grid.om().calc_face_centroid(f)[0] < 0.25) grid.macro[f] = 0;
+  auto bytes = [](const CollapseRecord& r) {
+    ByteWriter w;
+    serializeCollapseRecord(r, w);
+    return w.bytes();
+  };
+  for (Mesh* m : {&sphere, &grid})
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      Interrupter intr;
+      S::Options o;
+      o.resolution = 4.0 * maxEdge(m->om());
+      o.placement = pl;
+      S::Stats st;
+      const auto heap = S::simplifyMacroSurfaces(*m, o, intr, &st);
+      ASSERT_GT(st.collapses, 100u);
+      o.linearQueue = true;
+      const auto linear = S::simplifyMacroSurfaces(*m, o, intr);
+      EXPECT_EQ(bytes(*heap), bytes(*linear)) << "placement " << int(pl);
+    }
+}
+
 // (5) Fig. 8: a specular sphere gets rougher with each level; grooves give anisotropic SGGX.
 TEST(Simplify, SggxRoughensAndGetsAnisotropic) {
   auto spreadStats = [](const Mesh& m, double& meanSpread, double& meanAniso, double& alongMeridian) {
