@@ -1249,8 +1249,9 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     TriConnectivityBuilder b(size_t(nvo), nfo);
     std::vector<uint8_t> mac(nfo);
     std::vector<int32_t> src(nfo);
-    std::vector<OpenMesh::Vec2f> uv;
-    uv.reserve(2 * (nfo + size_t(nvo) + 16));  // the builder's bound on the halfedges
+    // Halfedge UVs, (0, 0) where no corner writes one (new edges' boundary halfedges): sized up front to the
+    // builder's reserve (2 (F + V + 16), exceeded only by a genus > 8 mesh: then doubled), cut to the built count.
+    std::vector<OpenMesh::Vec2f> uv(2 * (nfo + size_t(nvo) + 16), OpenMesh::Vec2f(0.f, 0.f));
     const uint8_t* imac = in.macro.values().data();
     const int32_t* isrc = in.source.values().data();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
@@ -1268,8 +1269,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       ofs[f] = uint32_t(F);
       mac[f] = imac[F];
       src[f] = isrc[F];
-      const size_t nh = b.halfedgeCount();
-      if (uv.size() < nh) uv.resize(nh, OpenMesh::Vec2f(0.f, 0.f));  // new edges' halfedges (boundary ones: 0, 0)
+      if (b.halfedgeCount() > uv.size()) uv.resize(2 * b.halfedgeCount(), OpenMesh::Vec2f(0.f, 0.f));
       HH ih = iom.halfedge_handle(FH(int(F)));
       for (int k = 0; k < 3; ++k) {
         uv[size_t(he[k])] = itc[ih.idx()];
@@ -1278,6 +1278,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       }
       ++f;
     }
+    uv.resize(b.halfedgeCount());
     b.writeTo(om);
     // The kernel's per-halfedge UV property and the macro / source columns take the arrays built above.
     std::vector<OpenMesh::Vec2f>& otc = om.property(om.halfedge_texcoords2D_pph()).data_vector();

@@ -648,6 +648,59 @@ TEST(Simplify, OutputConnectivityEqualsAddFace) {
   }
 }
 
+// A mesh with more edges than the output pass sizes its halfedge UVs for up front (2 (F + V + 16) halfedges:
+// Euler characteristic below -16; here a grid with 81 one-cell holes, chi = -80), so the UV array grows in the
+// pass: every output corner has its input corner's UV, every boundary halfedge (0, 0), the connectivity is
+// add_face's. Both placements.
+TEST(Simplify, OutputCornerUVsOnManyHoles) {
+  const int n = 37;
+  std::vector<Vec3> pts;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) pts.emplace_back(double(i) / n, double(j) / n, 0.03 * std::sin(5.0 * i / n) * std::cos(4.0 * j / n));
+  std::vector<std::array<int, 3>> tris;
+  int holes = 0;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      if (i % 4 == 2 && j % 4 == 2) {  // isolated one-cell holes (three cells apart)
+        ++holes;
+        continue;
+      }
+      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
+      tris.push_back({a, b, d}), tris.push_back({a, d, c});
+    }
+  ASSERT_EQ(holes, 81);
+  Mesh m = buildMesh(pts, tris);
+  {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (auto h : m.om().halfedges())
+      if (m.om().face_handle(h).is_valid()) m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+  }
+  for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+    auto s = run(m, 2.5 / n, pl);
+    ASSERT_GT(s.st.collapses, 300u);
+    const TriMesh& a = s.rec->geometry->om();
+    ASSERT_GT(a.n_halfedges(), 2 * (a.n_faces() + a.n_vertices() + 16));  // the growth path was taken
+    EXPECT_TRUE(lodgraph::test::sameConnectivity(a, lodgraph::test::addFaceReference(a)));
+    size_t boundary = 0;
+    for (auto h : a.halfedges())
+      if (!a.face_handle(h).is_valid()) {
+        ++boundary;
+        ASSERT_EQ(a.texcoord2D(h), OpenMesh::Vec2f(0.f, 0.f)) << "boundary halfedge " << h.idx();
+      }
+    EXPECT_GT(boundary, 4u * 81u);
+    for (auto f : a.faces()) {
+      auto h = a.halfedge_handle(f);
+      for (int k = 0; k < 3; ++k, h = a.next_halfedge_handle(h)) {
+        const uint32_t src = s.rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+        auto ih = m.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
+        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om().next_halfedge_handle(ih);
+        ASSERT_EQ(a.texcoord2D(h), m.om().texcoord2D(ih)) << "face " << f.idx() << " corner " << k;
+      }
+    }
+  }
+}
+
 // The Simplify node replays over its own input without re-hashing it: same bytes as the checked replay.
 TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   Mesh m = makeSphere(4, 0.01, 20);
