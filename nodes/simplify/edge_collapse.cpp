@@ -868,7 +868,10 @@ class Simplifier {
     return m + x;
   }
 
-  // Link condition (as OpenMesh's TriConnectivity::is_collapse_ok) for the interior halfedge h.
+  // Link condition for the interior halfedge h (Dey et al.: Lk(from) n Lk(to) = Lk(edge) = {vl, vr}): the vertex
+  // part as OpenMesh's TriConnectivity::is_collapse_ok, plus its edge part, which is_collapse_ok leaves out: the
+  // links may not share the edge (vl, vr), i.e. faces (from, vl, vr) and (to, vl, vr) may not both exist (an edge
+  // of a tetrahedron, whose collapse leaves two coincident faces on the same three vertices).
   bool linkOk(uint32_t h) {
     const uint32_t ho = opp_[h];
     const uint32_t from = fv_[prv(h)], to = fv_[h];
@@ -885,7 +888,17 @@ class Simplifier {
     forEachNeighbor(from, [&](uint32_t u) {
       if (mark_[u] == s && u != vl && u != vr) ok = false;
     });
-    return ok;
+    return ok && !(hasFaceWith(from, vl, vr) && hasFaceWith(to, vl, vr));
+  }
+  // Whether one of v's faces has the corners u and w (besides v).
+  bool hasFaceWith(uint32_t v, uint32_t u, uint32_t w) const {
+    const uint32_t n = vf_.size(v);
+    const uint32_t* fs = vf_.data(v);
+    for (uint32_t i = 0; i < n; ++i) {
+      const uint32_t* c = &fv_[3 * size_t(fs[i])];
+      if ((c[0] == u || c[1] == u || c[2] == u) && (c[0] == w || c[1] == w || c[2] == w)) return true;
+    }
+    return false;
   }
 
   // No edge from p to a neighbour of v other than `other` longer than r.

@@ -417,6 +417,51 @@ TEST(Simplify, OutputInvariants) {
   }
 }
 
+// Small closed solids with r far above their size: collapses stop before the surface degenerates. The full link
+// condition (Dey et al.): besides the vertices, the links of the two endpoints must not share an edge other than
+// those of the edge's own link; OpenMesh's is_collapse_ok checks the vertices only, so an edge of a tetrahedron
+// passes it and collapses the solid into two coincident faces (a "pillow": zero volume, same three vertices).
+// Every output face has its own vertex set and positive area, the solid keeps a positive volume (within 30% of
+// the input's for the volume placement), both placements.
+TEST(Simplify, SmallClosedSolidsDoNotDegenerate) {
+  const double s3 = 1.0 / std::sqrt(3.0);
+  const std::vector<std::pair<std::vector<Vec3>, std::vector<std::array<int, 3>>>> solids = {
+      {{{s3, s3, s3}, {s3, -s3, -s3}, {-s3, s3, -s3}, {-s3, -s3, s3}}, {{0, 1, 2}, {0, 3, 1}, {0, 2, 3}, {1, 3, 2}}},
+      {{{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
+       {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}}},
+  };
+  std::vector<std::pair<std::vector<Vec3>, std::vector<std::array<int, 3>>>> all = solids;
+  {
+    std::vector<Vec3> pts;
+    std::vector<std::array<int, 3>> tris;
+    lodgraph::test::icosphere(0, pts, tris);
+    all.emplace_back(pts, tris);
+  }
+  for (size_t k = 0; k < all.size(); ++k) {
+    Mesh m = buildMesh(all[k].first, all[k].second);
+    const double v0 = signedVolume(m.om());
+    ASSERT_GT(v0, 0.0) << "solid " << k;
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      auto s = run(m, 10.0, pl);
+      const TriMesh& oo = s.mesh->om();
+      std::set<std::array<int, 3>> sets;
+      for (auto f : oo.faces()) {
+        std::array<int, 3> c;
+        int i = 0;
+        for (auto v : oo.fv_range(f)) c[size_t(i++)] = v.idx();
+        std::sort(c.begin(), c.end());
+        EXPECT_TRUE(sets.insert(c).second) << "solid " << k << ": two faces on vertices " << c[0] << " " << c[1] << " " << c[2];
+        EXPECT_GT(faceNormal(oo, f).norm(), 1e-9) << "solid " << k;
+      }
+      EXPECT_GE(oo.n_faces(), 4u) << "solid " << k;
+      const double v1 = signedVolume(oo);
+      EXPECT_GT(v1, 0.0) << "solid " << k << " placement " << int(pl);
+      if (pl == S::Placement::Volume) EXPECT_NEAR(v1, v0, 0.3 * v0) << "solid " << k;
+      if (k > 0) EXPECT_GT(s.st.collapses, 0u) << "solid " << k;  // the octahedron and icosahedron do simplify
+    }
+  }
+}
+
 // Resolution-based: at termination no legal collapse is left (every remaining edge re-checked with the
 // loop's own quadrics and legality test), for both placements and with sub-resolution faces.
 TEST(Simplify, RunsToCompletion) {
