@@ -411,10 +411,81 @@ TEST(Simplify, OutputInvariants) {
       ByteReader rd(bytes);
       auto back = deserializeMesh(rd);
       EXPECT_TRUE(meshBytes(*back) == bytes);
-      // Vertex map: every input vertex maps to an output vertex; untouched vertices keep their position.
-      for (size_t v = 0; v < m.vertexCount(); ++v) ASSERT_GE(s.rec->vertexMap[v], 0);
     }
   }
+}
+
+// The record's maps against an oracle built here from its collapse log alone: a union-find over the ops (each
+// `from` removed once, into a `to` still alive) gives every input vertex's root; vertexMap sends a vertex where
+// its root goes, one output vertex per root, at the root's last recorded position (its input position if no op
+// moved it); an input face survives exactly when its corners have three distinct roots, and then its output face
+// (faceMap, outFaceSource) has, corner by corner in halfedge order, the output vertices of its corners' roots.
+// Sphere with grooves and a sub-resolution cap, and a jittered grid with a sub-resolution strip; both placements.
+TEST(Simplify, VertexAndFaceMapsMatchCollapseLog) {
+  Mesh sphere = makeSphere(4, 0.02, 20);
+  for (auto f : sphere.om().faces())
+    if (sphere.om().calc_face_centroid(f)[2] > 0.7) sphere.macro[f] = 0;
+  Mesh grid = makeGrid(30, 0.4, 9);
+  for (auto f : grid.om().faces())
+    if (grid.om().calc_face_centroid(f)[1] < 0.2) grid.macro[f] = 0;
+  for (Mesh* m : {&sphere, &grid})
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      const TriMesh& im = m->om();
+      auto s = run(*m, 5 * maxEdge(im), pl);
+      const CollapseRecord& rec = *s.rec;
+      const TriMesh& oo = rec.geometry->om();
+      ASSERT_GT(rec.ops.size(), 200u);
+      const size_t nv = im.n_vertices(), nf = im.n_faces();
+      std::vector<int64_t> parent(nv, -1);
+      std::vector<Vec3> pos(nv);
+      for (size_t v = 0; v < nv; ++v) pos[v] = im.point(TriMesh::VertexHandle(int(v)));
+      for (const auto& op : rec.ops) {
+        ASSERT_LT(op.from, nv);
+        ASSERT_LT(op.to, nv);
+        ASSERT_EQ(parent[op.from], -1) << "vertex " << op.from << " removed twice";
+        ASSERT_EQ(parent[op.to], -1) << "collapse into the removed vertex " << op.to;
+        parent[op.from] = op.to;
+        pos[op.to] = Vec3(op.pos[0], op.pos[1], op.pos[2]);
+      }
+      auto root = [&](size_t v) {
+        while (parent[v] >= 0) v = size_t(parent[v]);
+        return v;
+      };
+      std::map<size_t, int32_t> outOfRoot;
+      for (size_t v = 0; v < nv; ++v) {
+        const size_t r = root(v);
+        const int32_t o = rec.vertexMap[v];
+        ASSERT_GE(o, 0);
+        ASSERT_LT(size_t(o), oo.n_vertices());
+        auto [it, fresh] = outOfRoot.emplace(r, o);
+        ASSERT_EQ(it->second, o) << "vertex " << v << " and its root " << r << " map apart";
+        if (fresh) ASSERT_EQ(oo.point(TriMesh::VertexHandle(o)), pos[r]) << "root " << r;
+      }
+      ASSERT_EQ(outOfRoot.size(), oo.n_vertices());
+      std::set<int32_t> outs;
+      for (auto& [r, o] : outOfRoot) outs.insert(o);
+      ASSERT_EQ(outs.size(), oo.n_vertices()) << "two roots share an output vertex";
+      size_t survivors = 0, removed = 0;
+      for (size_t F = 0; F < nf; ++F) {
+        auto ih = im.halfedge_handle(TriMesh::FaceHandle(int(F)));
+        size_t rc[3];
+        for (int k = 0; k < 3; ++k, ih = im.next_halfedge_handle(ih)) rc[k] = root(size_t(im.to_vertex_handle(ih).idx()));
+        const bool distinct = rc[0] != rc[1] && rc[1] != rc[2] && rc[0] != rc[2];
+        const int32_t f = rec.faceMap[F];
+        ASSERT_EQ(f >= 0, distinct) << "input face " << F;
+        if (f < 0) {
+          ++removed;
+          continue;
+        }
+        ++survivors;
+        ASSERT_EQ(rec.outFaceSource[size_t(f)], F);
+        auto oh = oo.halfedge_handle(TriMesh::FaceHandle(f));
+        for (int k = 0; k < 3; ++k, oh = oo.next_halfedge_handle(oh))
+          ASSERT_EQ(oo.to_vertex_handle(oh).idx(), outOfRoot[rc[k]]) << "input face " << F << " corner " << k;
+      }
+      EXPECT_EQ(survivors, oo.n_faces());
+      EXPECT_EQ(removed, 2 * rec.ops.size());  // every collapse of an interior edge removes its two faces
+    }
 }
 
 // Small closed solids with r far above their size: collapses stop before the surface degenerates. The full link
