@@ -97,11 +97,37 @@ void randomAttributes(Mesh& m, uint32_t seed) {
   }
 }
 
-// Area-weighted mean of every channel over faces with macro == `macroOnly` (or all if -1).
+// The filtered channels of every face (the documented layout of simplifyMacroSurfaces' inline array: albedo RGB,
+// specular RGB, coverage, SGGX in Mitsuba order), read here from the named columns: an oracle independent of the
+// library's own gatherAttributes / loadChannels.
+std::vector<double> namedChannels(const Mesh& m) {
+  static_assert(S::kChannels == 13);
+  std::vector<double> a;
+  for (auto f : m.om().faces()) {
+    for (int c = 0; c < 3; ++c) a.push_back(m.albedo[f][c]);
+    for (int c = 0; c < 3; ++c) a.push_back(m.specular[f][c]);
+    a.push_back(m.coverage[f]);
+    for (int c = 0; c < 6; ++c) a.push_back(m.sggx[f][c]);
+  }
+  return a;
+}
+
+// Output face f of `out` against the 13 channels at d (as namedChannels), exactly (float of the double).
+::testing::AssertionResult faceEqualsChannels(const Mesh& out, TriMesh::FaceHandle f, const double* d) {
+  for (int c = 0; c < 3; ++c)
+    if (out.albedo[f][c] != float(d[c]) || out.specular[f][c] != float(d[3 + c]))
+      return ::testing::AssertionFailure() << "face " << f.idx() << " albedo/specular " << c;
+  if (out.coverage[f] != float(d[6])) return ::testing::AssertionFailure() << "face " << f.idx() << " coverage";
+  for (int c = 0; c < 6; ++c)
+    if (out.sggx[f][c] != float(d[7 + c])) return ::testing::AssertionFailure() << "face " << f.idx() << " sggx " << c;
+  return ::testing::AssertionSuccess();
+}
+
+// Area-weighted mean of every channel (namedChannels) over the faces.
 std::array<double, S::kChannels> areaMean(const Mesh& m, double* totalArea = nullptr) {
   std::array<double, S::kChannels> s{};
   double at = 0;
-  auto a = S::gatherAttributes(m);
+  const auto a = namedChannels(m);
   for (auto f : m.om().faces()) {
     const double w = area(m.om(), f);
     at += w;
@@ -650,11 +676,12 @@ TEST(Simplify, ReplayEqualsRecompute) {
   Interrupter intr;
   S::Options o;
   o.resolution = 0.25;
-  std::vector<double> inlineA = S::gatherAttributes(a);
+  // Inline application (each op applied to the array during the loop) is the recompute the replay must equal.
+  std::vector<double> inlineA = namedChannels(a), inlineB = namedChannels(b);
   S::Stats st;
   auto recA = S::simplifyMacroSurfaces(a, o, intr, &st, &inlineA);
   ASSERT_GT(st.collapses, 1000u);
-  auto recB = S::simplifyMacroSurfaces(b, o, intr);
+  auto recB = S::simplifyMacroSurfaces(b, o, intr, nullptr, &inlineB);
   const std::string bytesA = recordBytes(*recA);
   EXPECT_EQ(bytesA, recordBytes(*recB)) << "the record must not depend on attributes";
   ByteReader rd(bytesA);
@@ -662,16 +689,19 @@ TEST(Simplify, ReplayEqualsRecompute) {
   EXPECT_EQ(recordBytes(*recBack), bytesA);
   // Inline application == replay of the deserialized record.
   auto outA = S::replayPrefilter(*recBack, a, intr);
-  for (auto f : outA->om().faces()) {
-    const double* d = &inlineA[size_t(recA->outFaceSource[f.idx()]) * S::kChannels];
-    auto al = outA->albedo[f];
-    auto sg = outA->sggx[f];
-    for (int c = 0; c < 3; ++c) ASSERT_EQ(al[c], float(d[c]));
-    for (int c = 0; c < 6; ++c) ASSERT_EQ(sg[c], float(d[7 + c]));
-    ASSERT_EQ(outA->coverage[f], float(d[6]));
-  }
-  // Changed attributes: replay of A's record over B == cold run on B (bytes).
+  // Changed attributes: replay of A's record over B == the recompute on B (inline), every channel and the
+  // material of every output face; and == B's own replay (bytes).
   auto replB = S::replayPrefilter(*recA, b, intr);
+  size_t filtered = 0;
+  for (auto f : outA->om().faces()) {
+    const uint32_t F = recA->outFaceSource[f.idx()];
+    ASSERT_TRUE(faceEqualsChannels(*outA, f, &inlineA[size_t(F) * S::kChannels]));
+    ASSERT_TRUE(faceEqualsChannels(*replB, f, &inlineB[size_t(F) * S::kChannels]));
+    ASSERT_EQ(outA->material[f], a.material[TriMesh::FaceHandle(int(F))]);
+    ASSERT_EQ(replB->material[f], b.material[TriMesh::FaceHandle(int(F))]);
+    filtered += !(replB->albedo[f] == b.albedo[TriMesh::FaceHandle(int(F))]);
+  }
+  EXPECT_GT(filtered, outA->faceCount() / 4);
   auto coldB = S::replayPrefilter(*recB, b, intr);
   EXPECT_EQ(meshBytes(*replB), meshBytes(*coldB));
   EXPECT_NE(meshBytes(*replB), meshBytes(*outA));
