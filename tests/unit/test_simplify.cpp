@@ -581,6 +581,75 @@ TEST(Simplify, RunsToCompletion) {
       }
 }
 
+// Termination against an oracle of its own on a flat jittered grid (z = 0), where both placements have a closed
+// form: the edge midpoint when both ends are free (the quadric is w z^2: no gradient in the plane; the volume
+// constraint's g is along z and its h is 0), the locked end otherwise. Every interior output edge with a free end
+// is re-decided here: it is legal if, in some direction from a free end, the edge and every new edge from the
+// placement are <= r, OpenMesh's is_collapse_ok holds and no moved face flips or degenerates (its normal keeps
+// the sign of its z component). None may be legal. A sub-resolution strip (its vertices locked); both placements.
+TEST(Simplify, NoLegalCollapseLeftOnFlatGrid) {
+  Mesh grid = makeGrid(36, 0.35, 21);
+  for (auto f : grid.om().faces())
+    if (grid.om().calc_face_centroid(f)[0] > 0.75) grid.macro[f] = 0;
+  for (double k : {2.0, 4.5})
+    for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+      const double r = k * maxEdge(grid.om());
+      auto s = run(grid, r, pl);
+      ASSERT_GT(s.st.collapses, 150u);
+      const Mesh& out = *s.mesh;
+      TriMesh om = out.om();  // own copy: is_collapse_ok needs a mutable mesh only for its status bits
+      auto locked = [&](TriMesh::VertexHandle v) {
+        if (om.is_boundary(v)) return true;
+        for (auto f : om.vf_range(v))
+          if (!out.macro[f]) return true;
+        return false;
+      };
+      size_t candidates = 0;
+      auto legal = [&](TriMesh::HalfedgeHandle h) {  // collapse from(h) into to(h)
+        const auto from = om.from_vertex_handle(h), to = om.to_vertex_handle(h);
+        if (locked(from)) return false;
+        ++candidates;
+        const Vec3 pf = om.point(from), pt = om.point(to);
+        const Vec3 p = locked(to) ? pt : 0.5 * (pf + pt);
+        if ((pf - pt).norm() > r) return false;
+        if (!om.is_collapse_ok(h)) return false;
+        const auto fl = om.face_handle(h), fr = om.face_handle(om.opposite_halfedge_handle(h));
+        for (auto v : {from, to}) {
+          if (v == to && p == pt) break;  // `to` does not move: its edges and faces stay as they are
+          for (auto u : om.vv_range(v))
+            if (u != from && u != to && (p - om.point(u)).norm() > r) return false;
+          for (auto f : om.vf_range(v)) {
+            if (f == fl || f == fr) continue;
+            Vec3 c[3];
+            int i = 0;
+            for (auto w : om.fv_range(f)) c[i++] = w == v ? p : om.point(w);
+            const double zNew = OpenMesh::cross(c[1] - c[0], c[2] - c[0])[2];
+            const double zOld = faceNormal(om, f)[2];
+            if (!(zNew * zOld > 0) || !(std::abs(zNew) > 1e-12 * std::abs(zOld))) return false;
+          }
+        }
+        return true;
+      };
+      for (auto e : om.edges()) {
+        if (om.is_boundary(e)) continue;
+        const auto h = om.halfedge_handle(e, 0);
+        EXPECT_FALSE(legal(h) || legal(om.opposite_halfedge_handle(h)))
+            << "edge " << om.from_vertex_handle(h).idx() << "-" << om.to_vertex_handle(h).idx() << " still collapsible, r "
+            << r << " placement " << int(pl);
+      }
+      EXPECT_GT(candidates, 100u);
+      // The closed form holds in the record: every op's position is its edge's midpoint or its locked end.
+      const TriMesh& im = grid.om();
+      std::vector<Vec3> P(im.n_vertices());
+      for (auto v : im.vertices()) P[size_t(v.idx())] = im.point(v);
+      for (const auto& op : s.rec->ops) {
+        const Vec3 pos(op.pos[0], op.pos[1], op.pos[2]), mid = 0.5 * (P[op.from] + P[op.to]);
+        ASSERT_TRUE(pos == mid || pos == P[op.to]) << "op " << op.from << " -> " << op.to;
+        P[op.to] = pos;
+      }
+    }
+}
+
 // The 4-ary heap against a reference queue that finds the minimum (cost, edge id) by a linear scan: the same
 // collapses in the same order, so the same record bytes. The flat grid has exact cost ties (zero QEM cost on the
 // plane), so the tie break by edge id is exercised too.
