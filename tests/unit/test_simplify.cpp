@@ -1188,6 +1188,46 @@ TEST(Simplify, VolumeChangeSphereQemVsVolume) {
   }
 }
 
+// QEM placement against the quadrics built here from the input faces (plane of each face, weighted by its area,
+// summed over a vertex's faces): for every collapse whose endpoints no earlier collapse touched (so their quadrics
+// are still the input's), the position is no worse than the midpoint (it minimises Q + eps |x - m|^2, so
+// Q(pos) <= Q(m)), and on the unit sphere it lies outside the chord: further from the centre than the midpoint,
+// with a clearly lower error for nearly all. Fails if the QEM branch falls back to the midpoint or an endpoint.
+TEST(Simplify, QemPlacementMinimisesInputQuadric) {
+  Mesh m = makeSphere(4);
+  const TriMesh& im = m.om();
+  auto quadric = [&](size_t v, const Vec3& x) {
+    double q = 0;
+    for (auto f : im.vf_range(TriMesh::VertexHandle(int(v)))) {
+      const Vec3 nn = faceNormal(im, f);
+      const Vec3 n = nn / nn.norm();
+      const double d = -OpenMesh::dot(n, im.point(im.to_vertex_handle(im.halfedge_handle(f))));
+      const double e = OpenMesh::dot(n, x) + d;
+      q += 0.5 * nn.norm() * e * e;
+    }
+    return q;
+  };
+  auto s = run(m, 3 * maxEdge(im), S::Placement::Qem);
+  std::vector<uint8_t> touched(im.n_vertices(), 0);
+  size_t checked = 0, outward = 0, better = 0;
+  for (const auto& op : s.rec->ops) {
+    if (!touched[op.from] && !touched[op.to]) {
+      const Vec3 pos(op.pos[0], op.pos[1], op.pos[2]);
+      const Vec3 a = im.point(TriMesh::VertexHandle(int(op.from))), b = im.point(TriMesh::VertexHandle(int(op.to)));
+      const Vec3 mid = 0.5 * (a + b);
+      const double qp = quadric(op.from, pos) + quadric(op.to, pos), qm = quadric(op.from, mid) + quadric(op.to, mid);
+      ASSERT_LE(qp, qm * (1 + 1e-9) + 1e-300) << "op " << op.from << " -> " << op.to;
+      ++checked;
+      outward += pos.norm() > mid.norm();
+      better += qp < 0.5 * qm;
+    }
+    touched[op.from] = touched[op.to] = 1;
+  }
+  ASSERT_GT(checked, 200u);
+  EXPECT_GT(outward, checked * 95 / 100);
+  EXPECT_GT(better, checked * 95 / 100);
+}
+
 // Node level: Simplify's `mesh` output equals PrefilterReplay(record, same mesh) byte for byte, and the
 // replay of the record over new attributes equals Simplify run cold on them (through the node tables).
 namespace {
@@ -1222,9 +1262,9 @@ TEST(Simplify, NodesReplayEqualsSimplify) {
   randomAttributes(a, 31);
   Mesh b = a;
   randomAttributes(b, 32);
-  auto runSimplify = [&](const Mesh& m) {
+  auto runSimplify = [&](const Mesh& m, const char* placement = "volume") {
     MockCtx c;
-    c.p = {{"resolution", 0.2}, {"placement", "volume"}, {"max_error", 0.0}};
+    c.p = {{"resolution", 0.2}, {"placement", placement}, {"max_error", 0.0}};
     c.in["mesh"] = meshValue(m);
     simp->compute(c);
     return c.out;
@@ -1247,6 +1287,18 @@ TEST(Simplify, NodesReplayEqualsSimplify) {
   outA["record"].type->serialize(outA["record"].data.get(), wa);
   outB["record"].type->serialize(outB["record"].data.get(), wb);
   EXPECT_TRUE(wa.bytes() == wb.bytes());
+  // The placement parameter reaches the simplifier: each name gives the record of that placement run directly.
+  for (auto [name, pl] : {std::pair{"qem", S::Placement::Qem}, std::pair{"volume", S::Placement::Volume}}) {
+    auto outP = runSimplify(a, name);
+    Interrupter intr;
+    S::Options o;
+    o.resolution = 0.2;
+    o.placement = pl;
+    ByteWriter wp;
+    outP["record"].type->serialize(outP["record"].data.get(), wp);
+    EXPECT_EQ(wp.bytes(), recordBytes(*S::simplifyMacroSurfaces(a, o, intr))) << name;
+    EXPECT_EQ(wp.bytes() == wa.bytes(), pl == S::Placement::Volume) << name;
+  }
 }
 
 // Same inputs -> same bytes whether the input mesh was built by a reader (add_face(a, b, c)) or loaded
