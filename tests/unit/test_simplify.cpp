@@ -211,15 +211,24 @@ double maxEdge(const TriMesh& om) {
 
 }  // namespace
 
-// (1) Planar mesh, random attributes: the area-weighted mean of every channel is preserved (eq. 4.10).
+// (1) Planar mesh, random attributes: the area-weighted mean of every channel is preserved (eq. 4.10). Also with
+// a sub-resolution band over the first rows of faces: the collapse loop then works on a strict subset of the faces
+// with its own local face ids, which the record must translate back to input ids (the band's faces are unchanged
+// and the macro region's border is locked, so the mean over all faces is still preserved exactly).
 TEST(Simplify, PlanarMeanPreserved) {
+ for (int band = 0; band < 2; ++band) {
+  SCOPED_TRACE(band ? "sub-resolution band" : "all macro");
   Mesh m = makeGrid(40, 0.3, 7);
   randomAttributes(m, 11);
+  if (band)
+    for (auto f : m.om().faces())
+      if (m.om().calc_face_centroid(f)[1] < 0.35) m.macro[f] = 0;
   double a0 = 0, a1 = 0;
   auto before = areaMean(m, &a0);
   const double r = 4.0 / 40;
   auto s = run(m, r);
-  ASSERT_GT(s.st.collapses, m.faceCount() / 4) << "too few collapses for a meaningful test";
+  ASSERT_GT(s.st.collapses, m.faceCount() / (band ? 6 : 4)) << "too few collapses for a meaningful test";
+  ASSERT_EQ(s.st.macroFaces < s.st.inputFaces, band == 1);
   auto after = areaMean(*s.mesh, &a1);
   EXPECT_NEAR(a1, a0, 1e-12 * a0);  // locked boundary, planar: area is exact
   for (int c = 0; c < S::kChannels; ++c) {
@@ -232,7 +241,8 @@ TEST(Simplify, PlanarMeanPreserved) {
     auto F = TriMesh::FaceHandle(int(s.rec->outFaceSource[f.idx()]));
     if (s.mesh->albedo[f] != m.albedo[F]) ++changed;
   }
-  EXPECT_GT(changed, s.mesh->faceCount() / 2);
+  EXPECT_GT(changed, s.mesh->faceCount() / (band ? 5 : 2));
+ }
 }
 
 // (2a) Eq. 4.11 weight identities on random area sets (with collapsed faces, A' = 0).
