@@ -360,6 +360,12 @@ TEST(Simplify, UntouchedAndSubResolutionFaces) {
     if (p[0] > 0.8) m.editOm().set_point(v, Vec3(0.8 + 4 * (p[0] - 0.8), p[1], p[2]));
   }
   randomAttributes(m, 23);
+  {  // distinct per-corner UVs
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (auto h : m.om().halfedges())
+      if (m.om().face_handle(h).is_valid()) m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+  }
   // A disc of sub-resolution faces and a band of them.
   for (auto f : m.om().faces()) {
     Vec3 c = m.om().calc_face_centroid(f);
@@ -386,18 +392,13 @@ TEST(Simplify, UntouchedAndSubResolutionFaces) {
     EXPECT_EQ(s.mesh->coverage[fo], m.coverage[F]);
     EXPECT_EQ(s.mesh->material[fo], m.material[F]);
     EXPECT_EQ(s.mesh->macro[fo], m.macro[F]);
-    // Same corners, same positions, same UVs.
+    // Same corners in the same order (from the face's halfedge): same positions, same UVs.
     auto ih = m.om().halfedge_handle(F);
-    std::set<std::array<double, 3>> pin, pout;
-    for (int k = 0; k < 3; ++k, ih = m.om().next_halfedge_handle(ih)) {
-      auto p = m.om().point(m.om().to_vertex_handle(ih));
-      pin.insert({p[0], p[1], p[2]});
+    auto oh = oo.halfedge_handle(fo);
+    for (int k = 0; k < 3; ++k, ih = m.om().next_halfedge_handle(ih), oh = oo.next_halfedge_handle(oh)) {
+      EXPECT_EQ(oo.point(oo.to_vertex_handle(oh)), m.om().point(m.om().to_vertex_handle(ih))) << "face " << F.idx() << " corner " << k;
+      EXPECT_EQ(oo.texcoord2D(oh), m.om().texcoord2D(ih)) << "face " << F.idx() << " corner " << k;
     }
-    for (auto v : oo.fv_range(fo)) {
-      auto p = oo.point(v);
-      pout.insert({p[0], p[1], p[2]});
-    }
-    EXPECT_EQ(pin, pout);
     (isSub ? sub : untouched)++;
   }
   EXPECT_GT(sub, 200u);
