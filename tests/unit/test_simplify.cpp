@@ -249,14 +249,30 @@ TEST(Simplify, PlanarMeanPreserved) {
 TEST(Simplify, WeightIdentitiesRandomAreas) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0.0, 1.0);
+  size_t ties = 0;
   for (int trial = 0; trial < 2000; ++trial) {
     const size_t n = 3 + rng() % 12;
     std::vector<double> A(n), Ap(n);
     for (size_t i = 0; i < n; ++i) A[i] = 0.01 + u(rng), Ap[i] = 0.01 + u(rng) * (trial % 3 ? 1.0 : 3.0);
     Ap[0] = Ap[1] = 0;  // the two collapsed faces
-    if (trial % 5 == 0 && n >= 5) Ap[2] = A[2] * (Ap[3] + Ap[4]) / (A[3] + A[4]);  // ties likely to w = w'
+    const bool tie = trial % 5 == 0 && n >= 4;
+    if (tie) {  // an exact tie w_2 = w'_2 (integer areas: A_2 / sum A and A'_2 / sum A' are the same rational)
+      double sa = 0, so = 0, k = 0;
+      for (size_t i = 0; i < n; ++i) sa += (A[i] = double(1 + rng() % 100));
+      for (size_t i = 3; i < n; ++i) {
+        const double ki = double(1 + rng() % 100);
+        k += ki, so += (Ap[i] = ki * (sa - A[2]));
+      }
+      Ap[2] = A[2] * k;  // A'_2 / (so + A'_2) = A_2 k / (k (sa - A_2) + A_2 k) = A_2 / sa
+      ASSERT_EQ(A[2] / sa, Ap[2] / (so + Ap[2]));
+    }
     S::CompactWeights cw;
     ASSERT_TRUE(S::prefilterWeights(A.data(), Ap.data(), n, cw));
+    if (tie) {  // the tied face neither gives nor takes: it keeps its own BRDF
+      EXPECT_EQ(std::count(cw.lIdx.begin(), cw.lIdx.end(), 2u) + std::count(cw.gIdx.begin(), cw.gIdx.end(), 2u), 0)
+          << "trial " << trial;
+      ++ties;
+    }
     auto W = S::expandWeights(cw, Ap.data(), n);
     double sa = 0, sap = 0;
     for (size_t i = 0; i < n; ++i) sa += A[i], sap += Ap[i];
@@ -277,6 +293,7 @@ TEST(Simplify, WeightIdentitiesRandomAreas) {
       if (Ap[j] > 0) EXPECT_NEAR(W[j * n + j], std::min(1.0, (A[j] / sa) / (Ap[j] / sap)), 1e-12);
     }
   }
+  EXPECT_GT(ties, 300u);
 }
 
 // (2b) Property test over random collapses on a curved mesh: areas from actual collapses; the
