@@ -366,6 +366,97 @@ TEST(Simplify, WeightIdentitiesRandomCollapses) {
   EXPECT_GE(done, 200);
 }
 
+// (1b) Eq. 4.10 collapse by collapse on a curved mesh with a sub-resolution cap, both placements: the test replays
+// the record's geometry on its own (union-find over the ops, each vertex's current faces, positions from op.pos)
+// and, for every op, takes the set M the eq. 4.11 weights are defined on (the two collapsed faces, the faces of
+// `from`, and those of `to` if `to` moves) with its areas before and after from that geometry. Applying the op
+// (applyOp, float weights) must preserve the area-weighted mean over M of every channel to 1e-5 relative, and the
+// op may only name faces of M.
+TEST(Simplify, EachCollapsePreservesLocalMean) {
+  Mesh m = makeSphere(4, 0.02, 20);
+  for (auto f : m.om().faces())
+    if (m.om().calc_face_centroid(f)[2] > 0.8) m.macro[f] = 0;
+  randomAttributes(m, 41);
+  const TriMesh& im = m.om();
+  const size_t nv = im.n_vertices(), nf = im.n_faces();
+  for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+    auto s = run(m, 4 * maxEdge(im), pl);
+    const CollapseRecord& rec = *s.rec;
+    ASSERT_GT(rec.ops.size(), 300u);
+    std::vector<int64_t> parent(nv, -1);
+    std::vector<Vec3> P(nv);
+    std::vector<std::vector<uint32_t>> faces(nv);  // per root: its faces (dead ones filtered on use)
+    std::vector<std::array<uint32_t, 3>> corner(nf);
+    std::vector<uint8_t> alive(nf, 1);
+    for (size_t v = 0; v < nv; ++v) P[v] = im.point(TriMesh::VertexHandle(int(v)));
+    for (auto F : im.faces()) {
+      int k = 0;
+      for (auto v : im.fv_range(F)) corner[size_t(F.idx())][size_t(k++)] = uint32_t(v.idx()), faces[size_t(v.idx())].push_back(uint32_t(F.idx()));
+    }
+    auto root = [&](uint32_t v) {
+      while (parent[v] >= 0) v = uint32_t(parent[v]);
+      return v;
+    };
+    auto faceArea = [&](uint32_t F, uint32_t from, uint32_t to, const Vec3* moved) {
+      Vec3 c[3];
+      uint32_t r[3];
+      for (int k = 0; k < 3; ++k) {
+        r[k] = root(corner[F][size_t(k)]);
+        if (moved && r[k] == from) r[k] = to;
+        c[k] = moved && r[k] == to ? *moved : P[r[k]];
+      }
+      if (r[0] == r[1] || r[1] == r[2] || r[0] == r[2]) return 0.0;
+      return 0.5 * OpenMesh::cross(c[1] - c[0], c[2] - c[0]).norm();
+    };
+    std::vector<double> attrs = namedChannels(m);
+    size_t mixed = 0;
+    for (size_t t = 0; t < rec.ops.size(); ++t) {
+      const CollapseOp& op = rec.ops[t];
+      const Vec3 p(op.pos[0], op.pos[1], op.pos[2]);
+      const bool moveTo = !(p == P[op.to]);
+      std::vector<uint32_t> M;
+      std::set<uint32_t> inM;
+      for (uint32_t v : {op.from, op.to})
+        for (uint32_t F : faces[v]) {
+          if (!alive[F] || inM.count(F)) continue;
+          bool both = false, hasFrom = false, hasTo = false;
+          for (uint32_t c : corner[F]) hasFrom |= root(c) == op.from, hasTo |= root(c) == op.to;
+          both = hasFrom && hasTo;
+          if (v == op.to && !moveTo && !both) continue;
+          M.push_back(F), inM.insert(F);
+        }
+      for (uint32_t k = 0; k < op.nL + op.nG; ++k) ASSERT_TRUE(inM.count(rec.entryFace[op.first + k])) << "op " << t;
+      std::array<double, S::kChannels> before{}, after{};
+      double sa = 0, sap = 0;
+      std::vector<double> Ap(M.size());
+      for (size_t i = 0; i < M.size(); ++i) {
+        const double A = faceArea(M[i], op.from, op.to, nullptr);
+        Ap[i] = faceArea(M[i], op.from, op.to, &p);
+        sa += A, sap += Ap[i];
+        for (int c = 0; c < S::kChannels; ++c) before[size_t(c)] += A * attrs[size_t(M[i]) * S::kChannels + size_t(c)];
+      }
+      S::applyOp(rec, op, attrs.data());
+      for (size_t i = 0; i < M.size(); ++i)
+        for (int c = 0; c < S::kChannels; ++c) after[size_t(c)] += Ap[i] * attrs[size_t(M[i]) * S::kChannels + size_t(c)];
+      for (int c = 0; c < S::kChannels; ++c) {
+        const double b = before[size_t(c)] / sa, a = after[size_t(c)] / sap;
+        ASSERT_NEAR(a, b, 1e-5 * std::max(std::abs(b), 0.1)) << "op " << t << " channel " << c << " placement " << int(pl);
+      }
+      mixed += op.nG > 0;
+      // The geometry after the op.
+      for (uint32_t F : M)
+        if (faceArea(F, op.from, op.to, &p) == 0.0) alive[F] = 0;
+      parent[op.from] = op.to;
+      P[op.to] = p;
+      faces[op.to].insert(faces[op.to].end(), faces[op.from].begin(), faces[op.from].end());
+    }
+    EXPECT_GT(mixed, rec.ops.size() / 2);
+    size_t survivors = 0;
+    for (size_t F = 0; F < nf; ++F) survivors += alive[F];
+    EXPECT_EQ(survivors, s.mesh->faceCount());
+  }
+}
+
 // (3) Faces not adjacent to any collapse keep their attributes exactly; sub-resolution faces are
 // identical to the input (geometry and attributes); record weights are valid.
 TEST(Simplify, UntouchedAndSubResolutionFaces) {
