@@ -871,12 +871,14 @@ class Simplifier {
   // Link condition for the interior halfedge h (Dey et al.: Lk(from) n Lk(to) = Lk(edge) = {vl, vr}): the vertex
   // part as OpenMesh's TriConnectivity::is_collapse_ok, plus its edge part, which is_collapse_ok leaves out: the
   // links may not share the edge (vl, vr), i.e. faces (from, vl, vr) and (to, vl, vr) may not both exist (an edge
-  // of a tetrahedron, whose collapse leaves two coincident faces on the same three vertices).
+  // of a tetrahedron, whose collapse leaves two coincident faces on the same three vertices). `from` is free (a
+  // closed manifold fan), so (from, vl, vr) exists exactly when its fan is fl, (from, vl, vr), fr: valence 3.
   bool linkOk(uint32_t h) {
     const uint32_t ho = opp_[h];
     const uint32_t from = fv_[prv(h)], to = fv_[h];
     const uint32_t vl = fv_[nxt(h)], vr = fv_[nxt(ho)];
     if (vl == vr) return false;
+    if (vf_.size(from) == 3 && hasFaceWith(to, vl, vr)) return false;  // the edge part (see above)
     // A triangle whose two other edges are both on the boundary would leave a dangling edge.
     if (opp_[nxt(h)] == kNone && opp_[prv(h)] == kNone) return false;
     if (opp_[nxt(ho)] == kNone && opp_[prv(ho)] == kNone) return false;
@@ -888,7 +890,7 @@ class Simplifier {
     forEachNeighbor(from, [&](uint32_t u) {
       if (mark_[u] == s && u != vl && u != vr) ok = false;
     });
-    return ok && !(hasFaceWith(from, vl, vr) && hasFaceWith(to, vl, vr));
+    return ok;
   }
   // Whether one of v's faces has the corners u and w (besides v).
   bool hasFaceWith(uint32_t v, uint32_t u, uint32_t w) const {
