@@ -47,15 +47,17 @@ bake::BakeOptions optionsFrom(const Json& p) {
 NodeType makeBakeAttributesNodeType() {
   NodeType t;
   t.name = "BakeAttributes";
-  t.version = 5;  // 5: exact colour means for materials without alpha weighting
+  t.version = 6;  // 5: exact colour means for materials without alpha weighting; 6: a colour map's alpha only where it is the material's alpha, associated-alpha files (EXR) un-premultiplied
   t.category = "bake";
   t.doc =
       "Bakes per-triangle diffuse albedo, specular albedo, SGGX matrix and alpha coverage from the mesh's "
       "textures (Loubet & Neyret 2017, Sec. 4.2): the area-average of each texture over the triangle's UV "
       "footprint, from stratified sub-triangle samples looked up with OIIO's TextureSystem (filter "
       "derivatives = sample spacing, MIP-mapped, periodic wrap), colour textures converted to the OCIO "
-      "config's scene_linear space per texel first; when every sample of a material weighs the same (no alpha "
-      "map, no colour texture with alpha) its albedo and specular are the exact area means of the texture's "
+      "config's scene_linear space per texel first (associated-alpha files such as EXR un-premultiplied first); "
+      "alpha is the alpha map's (channel 3 of 4, 1 of 2, else 0), and a colour map's own alpha counts only where "
+      "it is the alpha map (glTF MASK / BLEND; an RGB map named so is opaque), straight colour weighted by it; "
+      "when every sample of a material weighs the same (no alpha) its albedo and specular are the exact area means of the texture's "
       "bilinear level 0 over the footprint (texel integral) instead of sampled; roughness α → S = n nᵀ + α²(I − n nᵀ) + εI; normal maps "
       "pre-filtered into the SGGX (normal maps are MIP-filtered as second moments E[v vᵀ], so the SGGX keeps "
       "the normal spread inside each sample's footprint). Faces are baked in items (blocks of one material) "

@@ -28,8 +28,8 @@ using OpenMesh::Vec3d;
 
 namespace {
 
-constexpr int kPrepVersion = 2;  // 2: normal maps prepared as second moments
-constexpr int kItemVersion = 4;        // bump when a face's baked values change for the same inputs (3: colour/SGGX items, 4: exact colour means)
+constexpr int kPrepVersion = 3;  // 2: normal maps prepared as second moments; 3: alpha kept only where used, associated-alpha files un-premultiplied
+constexpr int kItemVersion = 5;        // bump when a face's baked values change for the same inputs (3: colour/SGGX items, 4: exact colour means, 5: unused colour-map alpha ignored)
 constexpr size_t kItemFaces = 16384;   // faces per bake item (per-item cache granularity)
 
 OIIO::TextureSystem* textureSystem() {
@@ -68,7 +68,8 @@ std::string cacheDir() {
 // averaging the encoded normals, which would lose their spread.
 Prepared prepare(const std::string& path, color::TextureKind kind, const color::ColorConfig& cfg,
                  const std::string& explicitSpace, const std::string& hint, const std::string& paramName,
-                 const std::string& materialDesc, std::vector<std::string>& warnings, bool normalMoments = false) {
+                 const std::string& materialDesc, std::vector<std::string>& warnings, bool normalMoments = false,
+                 bool keepAlpha = false) {
   Prepared p;
   p.source = path;
   OIIO::ImageSpec cfgHint;
@@ -92,7 +93,9 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
   int nout;
   bool alpha = false;
   if (kind == color::TextureKind::Color) {
-    alpha = nin == 2 || nin >= 4;
+    // The alpha channel is kept (and the colour premultiplied by it) only where it is the material's alpha: a
+    // colour map whose alpha nothing uses is its RGB (alpha 0 texels keep their colour, no alpha weighting).
+    alpha = keepAlpha && (nin == 2 || nin >= 4);
     nout = alpha ? 4 : 3;
   } else if (normalMoments) {
     nout = 6;
@@ -106,7 +109,7 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
 
   Hasher h;
   h.add(uint64_t(kPrepVersion)).add(hashFile(path)).add(uint64_t(kind == color::TextureKind::Color));
-  h.add(uint64_t(normalMoments ? 1 : 0));
+  h.add(uint64_t(normalMoments ? 1 : 0)).add(uint64_t(alpha ? 1 : 0));
   h.add(p.space).add(cfg.cacheId);
   p.key = h.digest();
   p.txPath = (fs::path(cacheDir()) / (p.key.hex() + ".exr")).string();
@@ -148,6 +151,14 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
       }
     }
     if (kind == color::TextureKind::Color) {
+      // Files that store associated (premultiplied) colour, such as OpenEXR, are read as stored (OIIO leaves
+      // oiio:UnassociatedAlpha unset for them): back to straight colour before the colour conversion, which
+      // applies to straight values, then premultiplied once below.
+      if (alpha && !src.spec().get_int_attribute("oiio:UnassociatedAlpha", 0))
+        for (size_t i = 0; i < npx; ++i) {
+          const float a = px[i * 4 + 3];
+          for (int c = 0; c < 3; ++c) px[i * 4 + c] = a > 0.f ? px[i * 4 + c] / a : 0.f;
+        }
       color::convertToSceneLinear(cfg, p.space, px.data(), npx, nout);
       if (alpha)
         for (size_t i = 0; i < npx; ++i)
@@ -432,7 +443,7 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
     const Material& mt = m.materials[i];
     const std::string desc = "'" + mt.name + "'" + (mt.location.empty() ? "" : " (" + mt.location + ")");
     auto get = [&](const TextureRef& t, color::TextureKind kind, const char* slot, const std::string& explicitSpace,
-                   const std::string& paramName, bool normalMoments = false) -> const Prepared* {
+                   const std::string& paramName, bool normalMoments = false, bool keepAlpha = false) -> const Prepared* {
       if (t.path.empty()) return nullptr;
       TextureReport rep;
       rep.path = t.path;
@@ -447,12 +458,12 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
         R.textures.push_back(rep);
         return nullptr;
       }
-      auto key = std::make_tuple(t.path, int(kind) + (normalMoments ? 16 : 0), explicitSpace);
+      auto key = std::make_tuple(t.path, int(kind) + (normalMoments ? 16 : 0) + (keepAlpha ? 32 : 0), explicitSpace);
       auto it = prepared.find(key);
       if (it == prepared.end()) {
         auto p = std::make_unique<Prepared>(
             prepare(t.path, kind, cfg, explicitSpace, kind == color::TextureKind::Color ? t.colorSpace : "",
-                    paramName, desc, R.warnings, normalMoments));
+                    paramName, desc, R.warnings, normalMoments, keepAlpha));
         it = prepared.emplace(key, std::move(p)).first;
       }
       const Prepared* p = it->second.get();
@@ -465,7 +476,11 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
       return p;
     };
     MatTex& T = mats[i];
-    T.diffuse = get(mt.diffuseMap, color::TextureKind::Color, "diffuse", opt.albedoColorSpace, "albedo_colorspace");
+    // The diffuse map as the alpha map (glTF MASK / BLEND, or an MTL map_d naming the map_Kd file): its alpha
+    // channel is the material's alpha; if it has none the material is opaque (as alpha::AlphaMaps).
+    const bool alphaIsDiffuse = !mt.alphaMap.path.empty() && mt.alphaMap.path == mt.diffuseMap.path;
+    T.diffuse = get(mt.diffuseMap, color::TextureKind::Color, "diffuse", opt.albedoColorSpace, "albedo_colorspace",
+                    false, alphaIsDiffuse);
     if (!mt.specularMap.path.empty() && mt.specularMap.path == mt.diffuseMap.path &&
         opt.specularColorSpace == opt.albedoColorSpace && T.diffuse) {
       T.specFromDiffuse = true;
@@ -473,8 +488,8 @@ BakeResult bakeAttributes(const Mesh& in, const color::ColorConfig& cfg, const B
       T.specular = get(mt.specularMap, color::TextureKind::Color, "specular", opt.specularColorSpace, "specular_colorspace");
     }
     T.rough = get(mt.roughnessMap, color::TextureKind::Data, "roughness", "", "");
-    if (!mt.alphaMap.path.empty() && mt.alphaMap.path == mt.diffuseMap.path && T.diffuse && T.diffuse->hasAlpha) {
-      T.alphaFromDiffuse = true;
+    if (alphaIsDiffuse) {
+      T.alphaFromDiffuse = T.diffuse && T.diffuse->hasAlpha;
     } else {
       T.alpha = get(mt.alphaMap, color::TextureKind::Data, "alpha", "", "");
     }

@@ -115,9 +115,13 @@ AlphaMaps::AlphaMaps(const Mesh& m) {
       if (!M.handle || !ts->get_texture_info(M.handle, nullptr, 0, OIIO::ustring("channels"), OIIO::TypeDesc::INT, &nch) || nch < 1)
         throw InputError("cannot read alpha texture of material '" + mt.name + "': " + oneLine(ts->geterror()), p);
       M.channel = alphaChannel(nch);
+      M.hasAlphaChannel = nch == 2 || nch >= 4;
       found = int(maps_.size());
       maps_.push_back(M);
     }
+    // The material's diffuse map as its alpha map (glTF MASK / BLEND) means that map's alpha channel: an image
+    // without one (RGB, grey) leaves the material opaque instead of testing its first colour channel.
+    if (p == mt.diffuseMap.path && !maps_[size_t(found)].hasAlphaChannel) continue;
     matMap_[i] = found;
   }
 }

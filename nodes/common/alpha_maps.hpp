@@ -3,7 +3,8 @@
 // voxelizer's "texture" alpha mode (Sec. 5.2, nodes/voxel/ray_voxelizer.cpp) share this one lookup.
 //
 // Rules (those of BakeAttributes): the alpha of a material is channel 3 of a 4-channel map, 1 of a
-// 2-channel map, else 0, read as data (no colour conversion) through one process-wide OIIO
+// 2-channel map, else 0 (a 1- or 3-channel alpha map that is the material's diffuse map itself, as glTF MASK /
+// BLEND materials name it, has no alpha: the material is opaque), read as data (no colour conversion) through one process-wide OIIO
 // TextureSystem: bilinear, level 0 (no MIP), periodic wrap, t = 1 - v. The material's opacity
 // multiplies it; the caller applies the MASK cutoff or the stochastic test.
 #pragma once
@@ -65,6 +66,7 @@ class AlphaMaps {
   struct Map {
     OIIO::TextureSystem::TextureHandle* handle = nullptr;
     int channel = 0;
+    bool hasAlphaChannel = false;  // 2 or >= 4 channels
     std::string path;
   };
   std::vector<Map> maps_;

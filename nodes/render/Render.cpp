@@ -45,7 +45,7 @@ NodeType makeRenderNodeType() {
   render::registerRenderImagesType();
   NodeType t;
   t.name = "Render";
-  t.version = 1;
+  t.version = 2;  // 2: a diffuse map without an alpha channel named as the alpha map is opaque
   t.category = "render";
   t.doc =
       "Deterministic CPU renders (Embree) for appearance evaluation (Loubet & Neyret 2017, Sec. 6.3, Fig. 12): a "

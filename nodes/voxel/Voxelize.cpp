@@ -73,7 +73,7 @@ NodeType makeVoxelizeNodeType() {
   registerVoxelHitsType();
   NodeType t;
   t.name = "Voxelize";
-  t.version = 3;  // 2: param alpha (default coverage: the same records as version 1); 3: param origin_sigma (default 0.6: the same records)
+  t.version = 4;  // 2: param alpha (default coverage: the same records as version 1); 3: param origin_sigma (default 0.6: the same records); 4: alpha "texture": a diffuse map without an alpha channel named as the alpha map is opaque
   t.category = "volume";
   t.doc =
       "Artifact-free voxelization by ray casting (paper Sec. 5.2-5.3, Algorithm 1). For every candidate voxel "

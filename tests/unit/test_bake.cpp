@@ -10,6 +10,7 @@
 #include <tbb/global_control.h>
 
 #include "bake/bake.hpp"
+#include "common/alpha_maps.hpp"
 #include "io/ReadMesh.hpp"
 #include "test_support.hpp"
 
@@ -136,13 +137,15 @@ struct Synthetic {
 }  // namespace
 
 TEST(Bake, CheckerMeanMatchesExactIntegralAndBeatsOneLookup) {
-  // Sampled path: the checker with an alpha channel (= 1) is unpremultiplied per sample, so it is sampled
-  // (an opaque RGB texture takes the exact path: ExactColourMeanIsTheTexelIntegralForAnySampleCount).
+  // Sampled path: the checker with an alpha channel (= 1) that is the material's alpha (alpha map = diffuse map)
+  // weighs each sample by its alpha, so it is sampled (a map without an alpha in use takes the exact path:
+  // ExactColourMeanIsTheTexelIntegralForAnySampleCount).
   Synthetic s;
   auto cfg = builtin();
   Material mat;
   mat.diffuse = {1, 1, 1};
   mat.diffuseMap.path = s.checkerAlphaPath;
+  mat.alphaMap.path = s.checkerAlphaPath;
   // Triangles of different sizes and orientations, some crossing the [0,1] border (periodic wrap).
   std::vector<std::array<Vec2f, 3>> tris = {
       {Vec2f(0.1f, 0.1f), Vec2f(0.37f, 0.12f), Vec2f(0.2f, 0.41f)},
@@ -261,6 +264,7 @@ TEST(Bake, SubTexelFaceWithOneSampleMatchesDenseBake) {
   Material mat;
   mat.diffuse = {1, 1, 1};
   mat.diffuseMap.path = s.checkerAlphaPath;  // sampled path (see CheckerMean...)
+  mat.alphaMap.path = s.checkerAlphaPath;
   Interrupter intr;
   const float t = 1.f / 64.f;  // one texel
   double worst = 0, mean = 0;
@@ -421,6 +425,95 @@ TEST(Bake, PaletteAlphaCoverageFromTrnsPng) {
       found = true;
     }
   EXPECT_TRUE(found);
+}
+
+// A colour map's alpha channel counts only where it is the material's alpha (alpha map = the diffuse map, as
+// glTF MASK / BLEND and an MTL map_d naming the map_Kd file): closed forms on uniform-colour textures over two
+// triangles covering the whole texture.
+// - Straight-alpha PNG, colour sRGB 153/255 everywhere, alpha a checker of 0 / 255: an opaque material (no alpha
+//   map) bakes the colour itself (alpha-0 texels keep their colour), coverage 1; with the map as alpha map the
+//   colour is the same (alpha-weighted mean of a uniform colour) and the coverage the checker's mean, 1/2.
+// - Associated-alpha EXR (stored colour 0.3 = straight 0.6 x alpha 0.5): the alpha material bakes the straight
+//   colour 0.6 and coverage 0.5 (not 0.3: premultiplied twice); the opaque one the stored RGB, 0.3.
+// - An RGB map named as the alpha map (a glTF MASK / BLEND material with an RGB base colour image) has no alpha:
+//   coverage 1 (not its red channel), in the bake and in alpha::AlphaMaps (voxelizer, renders) alike.
+TEST(Bake, ColourMapAlphaOnlyWhereItIsTheMaterialsAlpha) {
+  test::TempDir d;
+  const int W = 64;
+  auto writeStraightPng = [&](const std::string& path, const std::vector<float>& px) {
+    auto out = OIIO::ImageOutput::create(path);
+    ASSERT_TRUE(out);
+    OIIO::ImageSpec spec(W, W, 4, OIIO::TypeDesc::UINT8);
+    spec.attribute("oiio:UnassociatedAlpha", 1);  // the values are straight: written as they are
+    ASSERT_TRUE(out->open(path, spec)) << out->geterror();
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+    out->close();
+  };
+  std::vector<float> png(size_t(W) * W * 4), exr(size_t(W) * W * 4), rgb(size_t(W) * W * 3);
+  for (int y = 0; y < W; ++y)
+    for (int x = 0; x < W; ++x) {
+      const size_t i = size_t(y) * W + x;
+      for (int c = 0; c < 3; ++c) png[i * 4 + c] = 153.f / 255.f, exr[i * 4 + c] = 0.3f;
+      png[i * 4 + 3] = ((x / 8 + y / 8) % 2) ? 1.f : 0.f;
+      exr[i * 4 + 3] = 0.5f;
+      for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = ((x / 8 + y / 8) % 2) ? 0.8f : 0.2f;
+    }
+  const std::string pngPath = d / "straight.png", exrPath = d / "assoc.exr", rgbPath = d / "rgb.exr";
+  writeStraightPng(pngPath, png);
+  writeImage(exrPath, W, W, 4, exr);
+  writeImage(rgbPath, W, W, 3, rgb);
+  {  // the files are what the test means: the PNG's alpha straight, the EXR's colour as stored
+    OIIO::ImageSpec hint;
+    hint.attribute("oiio:UnassociatedAlpha", 1);
+    OIIO::ImageBuf bs(pngPath, 0, 0, nullptr, &hint);
+    ASSERT_TRUE(bs.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+    float p0[4];
+    bs.getpixel(0, 0, p0);  // texel (0, 0): alpha 0, colour kept
+    EXPECT_NEAR(p0[0], 0.6f, 1e-6);
+    EXPECT_EQ(p0[3], 0.f);
+  }
+  auto cfg = builtin();
+  const double srgb = std::pow((0.6 + 0.055) / 1.055, 2.4);  // sRGB 153/255 decoded (IEC 61966-2-1)
+  Interrupter intr;
+  auto bakeSquare = [&](const std::string& diffuse, bool alphaIsDiffuse) {
+    Material mat;
+    mat.diffuse = {1, 1, 1};
+    mat.diffuseMap.path = diffuse;
+    if (alphaIsDiffuse) mat.alphaMap.path = diffuse;
+    Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
+    auto v3 = m.editOm().add_vertex(Vec3d(1, 1, 0));
+    auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
+    for (auto h : m.om().fh_range(f2)) {
+      auto p = m.om().point(m.om().to_vertex_handle(h));
+      m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+    }
+    m.material[f2] = 0;
+    bake::BakeOptions o;
+    o.minSamples = o.maxSamples = 1024;
+    auto r = bake::bakeAttributes(m, *cfg, o, intr);
+    std::array<double, 2> out{};
+    for (int f = 0; f < 2; ++f) {
+      out[0] += 0.5 * r.mesh.albedo[TriMesh::FaceHandle(f)][1];
+      out[1] += 0.5 * r.mesh.coverage[TriMesh::FaceHandle(f)];
+    }
+    if (alphaIsDiffuse) {  // the voxelizer's and the renders' alpha agree with the bake's on being there at all
+      alpha::AlphaMaps maps(m);
+      EXPECT_EQ(maps.mapOfMaterial(0) >= 0, diffuse != rgbPath) << diffuse;
+    }
+    return out;
+  };
+  const auto pngOpaque = bakeSquare(pngPath, false), pngAlpha = bakeSquare(pngPath, true);
+  EXPECT_NEAR(pngOpaque[0], srgb, 2e-4);
+  EXPECT_EQ(pngOpaque[1], 1.0);
+  EXPECT_NEAR(pngAlpha[0], srgb, 2e-4);
+  EXPECT_NEAR(pngAlpha[1], 0.5, 0.02);
+  const auto exrOpaque = bakeSquare(exrPath, false), exrAlpha = bakeSquare(exrPath, true);
+  EXPECT_NEAR(exrOpaque[0], 0.3, 1e-5);
+  EXPECT_NEAR(exrAlpha[0], 0.6, 1e-4);
+  EXPECT_NEAR(exrAlpha[1], 0.5, 1e-4);
+  const auto rgbAlpha = bakeSquare(rgbPath, true);
+  EXPECT_EQ(rgbAlpha[1], 1.0);
+  EXPECT_NEAR(rgbAlpha[0], 0.5, 1e-3);
 }
 
 TEST(Bake, MissingTextureErrorNamesFileAndMaterialOrFallsBack) {
