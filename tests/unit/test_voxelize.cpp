@@ -186,6 +186,18 @@ TEST(Voxelize, AlphaCoverageGivesPartialOcclusion) {
   double m2 = totalMass(voxelize(two, p, intr));
   EXPECT_GT(m2, 1.3 * half);  // more than one layer, less than two opaque
   EXPECT_LT(m2, 2.0 * half);
+  // Closed form from the same geometry made opaque: with M_a, M_b the single opaque layers' masses and M_ab the
+  // two opaque layers', the rays crossing both weigh M_a + M_b - M_ab. Independent decisions (one per face and
+  // ray) occlude half of the rays crossing one layer and 3/4 of those crossing both:
+  //   m2 = (M_a + M_b) / 2 - (M_a + M_b - M_ab) / 4,
+  // one decision per ray (the faces' decisions correlated) would give M_ab / 2 instead.
+  const double mb = totalMass(voxelize(plane(0, 16, 0, 16, 0.6, 1.f), p, intr));
+  two.coverage = {1.f, 1.f, 1.f, 1.f};
+  const double mab = totalMass(voxelize(two, p, intr));
+  const double independent = 0.5 * (opaque + mb) - 0.25 * (opaque + mb - mab), correlated = 0.5 * mab;
+  std::printf("two 50%% layers: measured %.3f, independent %.3f, correlated %.3f\n", m2, independent, correlated);
+  ASSERT_GT(std::abs(independent - correlated), 0.1 * independent);  // the check below can tell them apart
+  EXPECT_NEAR(m2, independent, 0.03 * independent);
 }
 
 TEST(Voxelize, TraceModesAndAttributeSubset) {
