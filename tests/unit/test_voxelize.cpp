@@ -401,6 +401,53 @@ TEST(Voxelize, ReplayEqualsFreshVoxelizationAndVdbRoundTrip) {
   EXPECT_NE(text.find("sggx_offdiag"), std::string::npos) << text;
 }
 
+// The written grids hold the input's SGGX in Mitsuba 3's order: a plane of normal n = (1, 2, 3)/sqrt(14) whose
+// faces all carry S = n n^T (largest eigenvalue 1) gives, in every voxel read back from the .vdb bytes,
+// sggx_diag = (Sxx, Syy, Szz) = (1, 4, 9)/14 and sggx_offdiag = (Sxy, Sxz, Syz) = (2, 3, 6)/14 (a swap of any
+// two coefficients, in the fit or in the grid layout, moves a value off its closed form).
+TEST(Voxelize, VdbSggxGridsHoldTheFacesSggxInMitsubaOrder) {
+  using Vec3d = OpenMesh::Vec3d;
+  Interrupter intr;
+  const Vec3d n = Vec3d(1, 2, 3) / std::sqrt(14.0);
+  Vec3d t = OpenMesh::cross(n, Vec3d(0, 0, 1));
+  t.normalize();
+  const Vec3d b = OpenMesh::cross(n, t);
+  Mesh m;
+  std::vector<TriMesh::VertexHandle> vh;
+  for (auto [u, v] : {std::pair{-3.0, -3.0}, std::pair{3.0, -3.0}, std::pair{3.0, 3.0}, std::pair{-3.0, 3.0}})
+    vh.push_back(m.editOm().add_vertex(t * u + b * v + Vec3d(0.3, 0.2, 0.1)));
+  m.addTriangle(vh[0], vh[1], vh[2]), m.addTriangle(vh[0], vh[2], vh[3]);
+  const Sggx S{float(1 / 14.0), float(4 / 14.0), float(9 / 14.0), float(2 / 14.0), float(3 / 14.0), float(6 / 14.0)};
+  for (auto f : m.om().faces()) {
+    m.sggx[f] = S;
+    ASSERT_GT(OpenMesh::dot(m.om().calc_face_normal(f), n), 0.999);
+  }
+  VoxelizeParams p;
+  p.voxelSize = 0.5;
+  p.rays = 64;
+  auto hits = voxelize(buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr), p, intr);
+  ASSERT_GT(hits.voxelCount(), 50u);
+  AggregateParams ap;
+  auto attrs = aggregateHits(hits, FaceAttributes::fromMesh(m), ap, intr);
+  const std::string bytes = volumeToVdbBytes(*buildVolume(hits, attrs, ap, "lin_rec709", 12));
+  std::istringstream is(bytes, std::ios_base::binary);
+  openvdb::io::Stream st(is);
+  auto grids = st.getGrids();
+  auto dg = openvdb::gridPtrCast<openvdb::Vec3SGrid>(openvdb::findGridByName(*grids, "sggx_diag"));
+  auto og = openvdb::gridPtrCast<openvdb::Vec3SGrid>(openvdb::findGridByName(*grids, "sggx_offdiag"));
+  ASSERT_TRUE(dg && og);
+  size_t checked = 0;
+  for (auto it = dg->cbeginValueOn(); it; ++it) {
+    const openvdb::Vec3s d = *it, o = og->getConstAccessor().getValue(it.getCoord());
+    for (int c = 0; c < 3; ++c) {
+      ASSERT_NEAR(d[c], S[c], 1e-5) << "sggx_diag " << c << " at " << it.getCoord();
+      ASSERT_NEAR(o[c], S[3 + c], 1e-5) << "sggx_offdiag " << c << " at " << it.getCoord();
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, hits.voxelCount());
+}
+
 TEST(Voxelize, BadInputThrows) {
   Interrupter intr;
   VoxelizeParams p;
