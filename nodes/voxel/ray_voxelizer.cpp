@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -519,10 +520,22 @@ void validateInputs(const TriangleSoup& soup, const VoxelizeParams& p) {
   for (const auto& t : soup.triangles)
     for (uint32_t v : t)
       if (v >= soup.positions.size()) throw InputError("voxelize: vertex index out of range");
+  float maxAbs = 0.f;
   for (const auto& q : soup.positions)
-    for (float x : q)
+    for (float x : q) {
       if (!std::isfinite(x)) throw InputError("voxelize: non-finite vertex position");
-
+      maxAbs = std::max(maxAbs, std::abs(x));
+    }
+  for (double o : p.origin) maxAbs = std::max(maxAbs, float(std::abs(o)));
+  // Positions, ray origins and hits are single precision (Embree): far from the world origin they are quantized
+  // to the float spacing there, and once that is a sizeable fraction of a voxel the origins' pdf no longer sums
+  // to a constant over the voxels (Sec. 5.3), bringing back the aliasing the sampling removes. Refused above
+  // 1/64 voxel (|x| > 2^17 r, e.g. 1.3 km at r = 1 cm) instead of silently degrading.
+  const double ulp = double(std::nextafter(maxAbs, std::numeric_limits<float>::infinity()) - maxAbs);
+  if (ulp > p.voxelSize / 64)
+    throw InputError("voxelize: coordinates up to " + std::to_string(maxAbs) + " are too far from the origin for voxel size " +
+                     std::to_string(p.voxelSize) + " (single-precision positions are quantized to " +
+                     std::to_string(ulp / p.voxelSize) + " voxel, limit 1/64): move the asset nearer the origin");
 }
 VoxelHits emptyRecord(const TriangleSoup& soup, const VoxelizeParams& p) {
   VoxelHits h;

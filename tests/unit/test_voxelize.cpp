@@ -448,6 +448,29 @@ TEST(Voxelize, VdbSggxGridsHoldTheFacesSggxInMitsubaOrder) {
   EXPECT_EQ(checked, hits.voxelCount());
 }
 
+// Single-precision positions far from the origin: refused (InputError naming the limit) once the float spacing
+// there exceeds 1/64 voxel (|x| > 2^17 r), accepted below it; the origin parameter counts as well.
+TEST(Voxelize, RefusesCoordinatesBeyondFloatPrecision) {
+  Interrupter intr;
+  VoxelizeParams p;
+  p.voxelSize = 0.01;
+  p.rays = 4;
+  auto moved = [](double dx) {
+    auto s = plane(0, 0.1, 0, 0.1, 0.005);
+    for (auto& q : s.positions) q[0] = float(q[0] + dx);
+    return s;
+  };
+  EXPECT_GT(voxelize(moved(1000.0), p, intr).voxelCount(), 0u);  // 1000 < 2^17 x 0.01 = 1310.72
+  try {
+    voxelize(moved(1e5), p, intr);
+    ADD_FAILURE() << "no error at x = 1e5, r = 0.01";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("limit 1/64"), std::string::npos) << e.what();
+  }
+  p.origin = {5e4, 0, 0};
+  EXPECT_THROW(voxelize(moved(0.0), p, intr), InputError);
+}
+
 TEST(Voxelize, BadInputThrows) {
   Interrupter intr;
   VoxelizeParams p;
