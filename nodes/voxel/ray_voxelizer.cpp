@@ -526,8 +526,8 @@ void validateInputs(const TriangleSoup& soup, const VoxelizeParams& p) {
       if (!std::isfinite(x)) throw InputError("voxelize: non-finite vertex position");
       maxAbs = std::max(maxAbs, std::abs(x));
     }
-  for (double o : p.origin) maxAbs = std::max(maxAbs, float(std::abs(o)));
-  // Positions, ray origins and hits are single precision (Embree): far from the world origin they are quantized
+  // Positions, ray origins and hits are single precision (Embree; the ray origins are voxel centres plus offsets,
+  // computed in double near the geometry, whatever the grid origin): far from the world origin they are quantized
   // to the float spacing there, and once that is a sizeable fraction of a voxel the origins' pdf no longer sums
   // to a constant over the voxels (Sec. 5.3), bringing back the aliasing the sampling removes. Refused above
   // 1/64 voxel (|x| > 2^17 r, e.g. 1.3 km at r = 1 cm) instead of silently degrading.

@@ -449,7 +449,8 @@ TEST(Voxelize, VdbSggxGridsHoldTheFacesSggxInMitsubaOrder) {
 }
 
 // Single-precision positions far from the origin: refused (InputError naming the limit) once the float spacing
-// there exceeds 1/64 voxel (|x| > 2^17 r), accepted below it; the origin parameter counts as well.
+// there exceeds 1/64 voxel (|x| > 2^17 r), accepted below it; a far grid origin alone is no problem (ray origins
+// are computed near the geometry).
 TEST(Voxelize, RefusesCoordinatesBeyondFloatPrecision) {
   Interrupter intr;
   VoxelizeParams p;
@@ -467,8 +468,12 @@ TEST(Voxelize, RefusesCoordinatesBeyondFloatPrecision) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("limit 1/64"), std::string::npos) << e.what();
   }
-  p.origin = {5e4, 0, 0};
-  EXPECT_THROW(voxelize(moved(0.0), p, intr), InputError);
+  p.origin = {5e4 + 0.003, 0, 0};
+  const auto far = voxelize(moved(0.0), p, intr);
+  p.origin = {0.003, 0, 0};
+  const auto near = voxelize(moved(0.0), p, intr);
+  EXPECT_GT(near.voxelCount(), 0u);  // other voxel coordinates (other ray streams), the same support
+  EXPECT_NEAR(double(far.voxelCount()), double(near.voxelCount()), 0.1 * double(near.voxelCount()));
 }
 
 TEST(Voxelize, BadInputThrows) {
