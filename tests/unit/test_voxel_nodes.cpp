@@ -136,7 +136,9 @@ TEST(VoxelNodes, ChainProducesVolumeStatsAndVdb) {
   s.in["mesh"] = val<Mesh>(std::shared_ptr<const Mesh>(m2));
   vt->compute(s);
   auto sh = s.out.at("hits").as<VoxelHits>();
+  ASSERT_GT(sh->voxelCount(), 0u);
   for (uint32_t f : sh->faces) EXPECT_GE(f, 2u);
+  EXPECT_FALSE(sh->faces.empty());
   FakeCtx bad;
   bad.p = withDefaults(*vt, {{"voxel_size", 0.5}, {"faces", "select"}});
   bad.in["mesh"] = val<Mesh>(mesh);

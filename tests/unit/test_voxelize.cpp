@@ -17,6 +17,7 @@
 #include "voxel/Voxelize.hpp"
 #include "voxel/density_fit.hpp"
 #include "voxel/ray_voxelizer.hpp"
+#include "voxel/voxel_embree.hpp"
 
 using namespace lodgraph;
 using namespace lodgraph::voxel;
@@ -82,12 +83,27 @@ TEST(Voxelize, CandidateSupportIsConservative) {
         if (reach) EXPECT_TRUE(in) << x << " " << y << " " << z;
       }
   EXPECT_EQ(cand.size(), 7u * 7u * 7u);  // sparse: exactly the 3-voxel dilation of one cell
-  // Every voxel with hits is a candidate by construction; with many rays the outer shell gets hits.
+  // Empirically, on a larger square in the same cell: rays cast from every voxel of the 13^3 box (not only the
+  // candidates) hit it only from candidates, and from voxels up to two cells away (the support is that wide).
+  s = plane(0.05, 0.95, 0.05, 0.95, 0.42);
+  cand = candidateVoxels(s, 1.0, {0, 0, 0}, Sampling::Random, intr);
   VoxelizeParams p;
   p.voxelSize = 1.0;
-  p.rays = 200;
-  auto h = voxelize(s, p, intr);
-  for (auto& c : h.coords) EXPECT_TRUE(std::binary_search(cand.begin(), cand.end(), c));
+  p.rays = 4000;
+  std::vector<std::array<int32_t, 3>> all;
+  for (int x = -6; x <= 6; ++x)
+    for (int y = -6; y <= 6; ++y)
+      for (int z = -6; z <= 6; ++z) all.push_back({x, y, z});
+  std::sort(all.begin(), all.end());
+  VoxelScene scene(s);
+  auto h = castVoxels(scene, s, all, p, intr);
+  ASSERT_GT(h.voxelCount(), 20u);
+  int far = 0;
+  for (auto& c : h.coords) {
+    EXPECT_TRUE(std::binary_search(cand.begin(), cand.end(), c)) << c[0] << " " << c[1] << " " << c[2];
+    far = std::max({far, int(std::abs(c[0])), int(std::abs(c[1])), int(std::abs(c[2]))});
+  }
+  EXPECT_GE(far, 2);
 }
 
 TEST(Voxelize, ObjectSpaceAliasingFig11) {
