@@ -312,7 +312,29 @@ struct Engine::Impl {
       }
       action["outputs"][p.name] = ch.hex();
     }
-    putAction(s.key, action);
+    // A file the key hashed may have changed while the node ran (a texture saved mid-run): its outputs may come
+    // from the new contents, so they are not recorded under the key of the old ones (an undo would then be served
+    // them); the next run recomputes.
+    std::string changedFile;
+    const Json external = s.keyParts.value("external", Json::object());
+    for (auto& [label, hex] : external.items())
+      if (label.rfind("file ", 0) == 0 && hex.is_string()) {
+        const std::string path = label.substr(5);
+        Hash128 now{};
+        try {
+          now = hashFile(path);
+        } catch (const InputError&) {
+        }
+        if (now.hex() != hex.get<std::string>()) {
+          changedFile = path;
+          break;
+        }
+      }
+    if (changedFile.empty()) {
+      putAction(s.key, action);
+    } else {
+      Log(*this, i).warn("file " + changedFile + " changed while the node ran: its result is used but not cached");
+    }
     s.rec.status = "computed";
     s.rec.reason = reason;
     s.rec.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -108,7 +108,8 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
   p.hasAlpha = alpha;
 
   Hasher h;
-  h.add(uint64_t(kPrepVersion)).add(hashFile(path)).add(uint64_t(kind == color::TextureKind::Color));
+  const Hash128 sourceHash = hashFile(path);
+  h.add(uint64_t(kPrepVersion)).add(sourceHash).add(uint64_t(kind == color::TextureKind::Color));
   h.add(uint64_t(normalMoments ? 1 : 0)).add(uint64_t(alpha ? 1 : 0));
   h.add(p.space).add(cfg.cacheId);
   p.key = h.digest();
@@ -186,6 +187,10 @@ Prepared prepare(const std::string& path, color::TextureKind kind, const color::
       throw ComputeError("cannot build the MIP-mapped texture for " + path + ": " + e);
     }
     std::error_code ec;
+    if (!(hashFile(path) == sourceHash)) {  // saved while being read: these texels are not those of the key
+      fs::remove(tmp, ec);
+      throw InputError("texture of material " + materialDesc + " changed while it was being read; run again", path);
+    }
     fs::rename(tmp, p.txPath, ec);
     if (ec) throw ComputeError("cannot move prepared texture into the cache: " + ec.message(), p.txPath);
   }

@@ -100,6 +100,12 @@ void registerAll(NodeRegistry& r) {
     t.params = {fileParam("path", nullptr, "file to read")};
     t.compute = [](ComputeContext& c) {
       count(c.nodeId());
+      // $LODGRAPH_TEST_EDIT_DURING_COMPUTE = new contents: written to the file first, as an editor saving it while
+      // the node runs (after its key was computed from the old contents).
+      if (const char* edit = std::getenv("LODGRAPH_TEST_EDIT_DURING_COMPUTE")) {
+        std::ofstream out(c.getString("path"), std::ios::binary | std::ios::trunc);
+        out << edit;
+      }
       std::ifstream in(c.getString("path"), std::ios::binary);
       std::string s((std::istreambuf_iterator<char>(in)), {});
       c.output("out", table(double(s.size())));

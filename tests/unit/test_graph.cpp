@@ -309,6 +309,31 @@ TEST(Cache, TouchWithoutContentChangeRecomputesNothing_EditRecomputes) {
   EXPECT_EQ(r.rep.find("r")->reason, "file " + (t / "data.txt") + " changed");
 }
 
+// A file edited while the node that hashed it runs (the node reads the new contents under the key of the old
+// ones): the result is used, with a warning, but not cached, so restoring the old contents (an undo) recomputes
+// instead of serving the edited result.
+TEST(Cache, FileEditedDuringComputeIsNotCachedUnderTheOldKey) {
+  TempDir t;
+  spit(t / "data.txt", "hello");
+  std::string text = R"({"version": 1, "vars": {"p": "", "out": ""}, "nodes": {
+    "r": {"type": "TestReadFile", "params": {"path": "${p}"}},
+    "w": {"type": "TestWrite", "params": {"path": "${out}/len.txt"}, "inputs": {"a": "r.out"}}}})";
+  auto sets = std::map<std::string, std::string>{{"p", t / "data.txt"}, {"out", t / "out"}};
+  setenv("LODGRAPH_TEST_EDIT_DURING_COMPUTE", "hello world", 1);
+  GraphRun edited = runText(text, t / "cache", sets);
+  unsetenv("LODGRAPH_TEST_EDIT_DURING_COMPUTE");
+  EXPECT_NE(slurp(t / "out/len.txt").find("11"), std::string::npos) << slurp(t / "out/len.txt");  // the new contents
+  bool warned = false;
+  for (auto& w : edited.rep.find("r")->warnings) warned |= w.find("changed while the node ran") != std::string::npos;
+  EXPECT_TRUE(warned);
+  spit(t / "data.txt", "hello");  // undo
+  GraphRun undone = runText(text, t / "cache", sets);
+  EXPECT_TRUE(undone.computed().count("r"));
+  EXPECT_NE(slurp(t / "out/len.txt").find("5"), std::string::npos) << slurp(t / "out/len.txt");  // not the edited 11
+  // Without an edit the same run is cached as usual.
+  EXPECT_EQ(runText(text, t / "cache", sets).computed(), std::set<std::string>{});
+}
+
 TEST(Cache, CorruptOrTruncatedEntriesAreRecomputedWithAWarning) {
   TempDir t;
   auto sets = std::map<std::string, std::string>{{"out", t / "out"}};
