@@ -1265,7 +1265,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     std::vector<uint8_t> mac(nfo);
     std::vector<int32_t> src(nfo);
     // Halfedge UVs, (0, 0) where no corner writes one (new edges' boundary halfedges): sized up front to the
-    // builder's reserve (2 (F + V + 16), exceeded only by a genus > 8 mesh: then doubled), cut to the built count.
+    // builder's reserve, 2 (F + V + 16) (exceeded when the Euler characteristic is below -16, e.g. genus > 9 or
+    // many holes: then doubled), cut to the built count.
     std::vector<OpenMesh::Vec2f> uv(2 * (nfo + size_t(nvo) + 16), OpenMesh::Vec2f(0.f, 0.f));
     const uint8_t* imac = in.macro.values().data();
     const int32_t* isrc = in.source.values().data();
