@@ -20,7 +20,7 @@ NodeType makeVoxelAggregateNodeType() {
   registerVoxelHitsType();
   NodeType t;
   t.name = "VoxelAggregate";
-  t.version = 1;
+  t.version = 2;  // 2: extra quadrature panels above 160 rays per voxel (flat closed form to 1e-4 tested to 2000 rays)
   t.category = "volume";
   t.doc =
       "Per-voxel parameters from a Voxelize record (paper Sec. 5.2, 5.4): Pocc = hits/rays; mean diffuse albedo, "

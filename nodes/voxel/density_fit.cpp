@@ -81,15 +81,19 @@ void eigenSym3(const std::array<double, 6>& S, std::array<double, 3>& ev, std::a
   }
 }
 
-OctantQuadrature::OctantQuadrature(int n) : order(n) {
+OctantQuadrature::OctantQuadrature(int n, double maxRhoL) : order(n) {
   if (n < 2 || n > 256) throw std::invalid_argument("quadrature order must be in [2, 256]");
   std::vector<double> mu, wmu, ph, wph;
   // μ = cos θ: composite Gauss-Legendre on geometrically graded panels [0, 1/64, 1/16, 1/4, 1]
   // ((order+1)/2 nodes each): exp(−a σ) of a dense flat-ish voxel varies near the equator μ = 0 on a
-  // scale 1/a, with a = ρ l up to several hundred (the saturation cap of a flat S = n nᵀ).
-  const double bps[5] = {0.0, 1.0 / 64, 1.0 / 16, 1.0 / 4, 1.0};
+  // scale 1/a, with a = ρ l up to the saturation cap of a flat S = n nᵀ (about 2·rays). The first panel is
+  // split by 4 until it is at most 5/maxRhoL wide (none below maxRhoL = 320: the panels above).
+  std::vector<double> bps = {1.0 / 64, 1.0 / 16, 1.0 / 4, 1.0};
+  while (maxRhoL * bps.front() > 5.0 && bps.front() > 1e-9) bps.insert(bps.begin(), bps.front() / 4);
+  bps.insert(bps.begin(), 0.0);
+  finestPanel = bps[1];
   const int m = std::max(2, (n + 1) / 2);
-  for (int pnl = 0; pnl < 4; ++pnl) {
+  for (size_t pnl = 0; pnl + 1 < bps.size(); ++pnl) {
     std::vector<double> x, wx;
     gaussLegendre(m, bps[pnl], bps[pnl + 1], x, wx);
     mu.insert(mu.end(), x.begin(), x.end());
@@ -208,7 +212,9 @@ std::vector<VoxelAttributes> aggregateHits(const VoxelHits& h, const FaceAttribu
   if (h.faceCount != fa.albedo.size())
     throw InputError("voxel hits refer to a mesh with " + std::to_string(h.faceCount) + " faces, but the attribute mesh has " +
                      std::to_string(fa.albedo.size()));
-  OctantQuadrature q(p.quadratureOrder);
+  uint32_t maxRays = 1;
+  for (uint16_t r : h.rays) maxRays = std::max<uint32_t>(maxRays, r);
+  const OctantQuadrature q(p.quadratureOrder, 2.0 * maxRays);  // capped Pocc: a = ρ l up to ~2·rays (flat S)
   std::vector<VoxelAttributes> out(h.voxelCount());
   const size_t n = h.voxelCount();
   // Pass 1 (cheap): equal-weight means of the first-hit attributes, and Pocc.
@@ -255,6 +261,7 @@ std::vector<VoxelAttributes> aggregateHits(const VoxelHits& h, const FaceAttribu
     } else {
       Hasher key;
       key.add(std::string_view("density-fit-block-v1")).add(int64_t(p.quadratureOrder)).add(h.voxelSize);
+      if (q.finestPanel < 1.0 / 64) key.add(q.finestPanel);  // the extra panels of high ray counts
       for (size_t v = v0; v < v1; ++v) {
         key.add(std::min(out[v].pocc, poccCap(h.rays[v])));
         for (double x : out[v].sggxMean) key.add(x);

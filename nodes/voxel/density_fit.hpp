@@ -34,8 +34,10 @@ void eigenSym3(const std::array<double, 6>& S, std::array<double, 3>& evals, std
 // Octant quadrature in the eigenbasis: nodes store the squared direction components.
 struct OctantQuadrature {
   int order = 0;
+  double finestPanel = 0;             // width of the μ panel at the equator
   std::vector<double> x2, y2, z2, w;  // Σ w = 1
-  explicit OctantQuadrature(int order);
+  // Accurate (1e-4 on ρ) for ρ l up to maxRhoL (the default panels cover a few hundred; more are added above 320).
+  explicit OctantQuadrature(int order, double maxRhoL = 0);
 };
 
 struct DensityFit {

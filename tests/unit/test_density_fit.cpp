@@ -1,5 +1,6 @@
 // Density fit of paper Sec. 5.4 against closed forms and an independent brute-force sphere integral.
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "test_support.hpp"
@@ -67,6 +68,29 @@ TEST(DensityFit, FlatClosedForm) {
     auto fit = fitDensity(P, S, l, q);
     EXPECT_NEAR(fit.density * l / a, 1.0, 1e-4) << "a " << a;
   }
+}
+
+// High ray counts: the capped Pocc of a fully occluded flat voxel, 1 - 1/(2 rays), has a = rho l ~ 2 rays (4000 at
+// 2000 rays). The quadrature built for that range meets the flat closed form to 1e-4; the default panels (built
+// for a few hundred) do not: the check below needs the extra panels.
+TEST(DensityFit, FlatClosedFormAtHighRayCounts) {
+  const double l = 1.0;
+  double n[3] = {1, 2, 3};
+  double len = std::sqrt(14.0);
+  for (auto& x : n) x /= len;
+  S6 S = {n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]};
+  const OctantQuadrature wide(12, 2.0 * 2000), narrow(12);
+  EXPECT_LT(wide.finestPanel, narrow.finestPanel);
+  double worstNarrow = 0;
+  for (double a : {300.0, 1000.0, 2000.0, 4000.0}) {
+    double P = 1 - (1 - std::exp(-a)) / a;
+    EXPECT_NEAR(fitDensity(P, S, l, wide).density * l / a, 1.0, 1e-4) << "a " << a;
+    worstNarrow = std::max(worstNarrow, std::abs(fitDensity(P, S, l, narrow).density * l / a - 1.0));
+  }
+  std::printf("flat a up to 4000: default panels worst relative density error %.4f\n", worstNarrow);
+  EXPECT_GT(worstNarrow, 0.05);  // the default panels alone are far off at a = 4000
+  // Up to a few hundred the default panels are kept exactly (the same nodes: the same densities).
+  EXPECT_EQ(OctantQuadrature(12, 320.0).w, narrow.w);
 }
 
 TEST(DensityFit, AnisotropicMatchesBruteForce) {
