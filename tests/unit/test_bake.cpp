@@ -47,6 +47,20 @@ Mesh triangle(Vec2f a, Vec2f b, Vec2f c, const Material& mat) {
   return m;
 }
 
+// Two triangles covering [0,1]^2 (UV = position), material 0: the whole texture once.
+Mesh unitSquare(const Material& mat) {
+  Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
+  auto v3 = m.editOm().add_vertex(Vec3d(1, 1, 0));
+  auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
+  EXPECT_TRUE(f2.is_valid());
+  for (auto h : m.om().fh_range(f2)) {
+    auto p = m.om().point(m.om().to_vertex_handle(h));
+    m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
+  }
+  m.material[f2] = 0;
+  return m;
+}
+
 // Independent oracle: exact integral of the bilinearly interpolated (level-0, periodic) texture
 // over a UV triangle, by clipping the triangle against each bilinear cell (between texel centres)
 // and integrating the cell's bilinear polynomial exactly (edge-midpoint rule, exact for degree 2).
@@ -400,15 +414,8 @@ TEST(Bake, PaletteAlphaCoverageFromTrnsPng) {
   mat.diffuseMap.path = png;
   mat.alphaMap.path = png;
   // Two triangles covering the whole texture: their coverage-area-mean is the image's mean alpha.
-  Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
-  auto v3 = m.editOm().add_vertex(Vec3d(1, 1, 0));
-  auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
-  ASSERT_TRUE(f2.is_valid());
-  for (auto h : m.om().fh_range(f2)) {
-    auto p = m.om().point(m.om().to_vertex_handle(h));
-    m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
-  }
-  m.material[f2] = 0;
+  Mesh m = unitSquare(mat);
+  ASSERT_EQ(m.faceCount(), 2u);
   Interrupter intr;
   bake::BakeOptions o;
   o.maxSamples = 1024;
@@ -480,14 +487,7 @@ TEST(Bake, ColourMapAlphaOnlyWhereItIsTheMaterialsAlpha) {
     mat.diffuse = {1, 1, 1};
     mat.diffuseMap.path = diffuse;
     if (alphaIsDiffuse) mat.alphaMap.path = diffuse;
-    Mesh m = triangle(Vec2f(0, 0), Vec2f(1, 0), Vec2f(0, 1), mat);
-    auto v3 = m.editOm().add_vertex(Vec3d(1, 1, 0));
-    auto f2 = m.addTriangle(TriMesh::VertexHandle(1), v3, TriMesh::VertexHandle(2));
-    for (auto h : m.om().fh_range(f2)) {
-      auto p = m.om().point(m.om().to_vertex_handle(h));
-      m.editOm().set_texcoord2D(h, Vec2f(float(p[0]), float(p[1])));
-    }
-    m.material[f2] = 0;
+    Mesh m = unitSquare(mat);
     bake::BakeOptions o;
     o.minSamples = o.maxSamples = 1024;
     auto r = bake::bakeAttributes(m, *cfg, o, intr);

@@ -73,6 +73,20 @@ Mesh makeSphere(int levels, double amp = 0.0, double k = 0.0) {
   return buildMesh(pts, tris);
 }
 
+// The halfedge of input corner `src` (= 3F + k: corner k of face F from its halfedge_handle), as
+// CollapseRecord::outCornerSource names corners.
+TriMesh::HalfedgeHandle inputCorner(const TriMesh& om, uint32_t src) {
+  auto h = om.halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
+  for (uint32_t j = 0; j < src % 3; ++j) h = om.next_halfedge_handle(h);
+  return h;
+}
+
+// Root of v in a union-find over a record's ops (parent[from] = to, -1 for a vertex never removed).
+size_t rootOf(const std::vector<int64_t>& parent, size_t v) {
+  while (parent[v] >= 0) v = size_t(parent[v]);
+  return v;
+}
+
 Vec3 faceNormal(const TriMesh& om, TriMesh::FaceHandle f) {
   auto h = om.halfedge_handle(f);
   Vec3 a = om.point(om.to_vertex_handle(h)), b = om.point(om.to_vertex_handle(om.next_halfedge_handle(h))),
@@ -393,10 +407,7 @@ TEST(Simplify, EachCollapsePreservesLocalMean) {
       int k = 0;
       for (auto v : im.fv_range(F)) corner[size_t(F.idx())][size_t(k++)] = uint32_t(v.idx()), faces[size_t(v.idx())].push_back(uint32_t(F.idx()));
     }
-    auto root = [&](uint32_t v) {
-      while (parent[v] >= 0) v = uint32_t(parent[v]);
-      return v;
-    };
+    auto root = [&](uint32_t v) { return uint32_t(rootOf(parent, v)); };
     auto faceArea = [&](uint32_t F, uint32_t from, uint32_t to, const Vec3* moved) {
       Vec3 c[3];
       uint32_t r[3];
@@ -592,10 +603,7 @@ TEST(Simplify, VertexAndFaceMapsMatchCollapseLog) {
         parent[op.from] = op.to;
         pos[op.to] = Vec3(op.pos[0], op.pos[1], op.pos[2]);
       }
-      auto root = [&](size_t v) {
-        while (parent[v] >= 0) v = size_t(parent[v]);
-        return v;
-      };
+      auto root = [&](size_t v) { return rootOf(parent, v); };
       std::map<size_t, int32_t> outOfRoot;
       for (size_t v = 0; v < nv; ++v) {
         const size_t r = root(v);
@@ -1027,8 +1035,7 @@ TEST(Simplify, OutputCornerUVsOnManyHoles) {
       auto h = a.halfedge_handle(f);
       for (int k = 0; k < 3; ++k, h = a.next_halfedge_handle(h)) {
         const uint32_t src = s.rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
-        auto ih = m.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
-        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om().next_halfedge_handle(ih);
+        const auto ih = inputCorner(m.om(), src);
         ASSERT_EQ(a.texcoord2D(h), m.om().texcoord2D(ih)) << "face " << f.idx() << " corner " << k;
       }
     }
@@ -1058,8 +1065,7 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
       auto h = onInput->om().halfedge_handle(f);
       for (int k = 0; k < 3; ++k, h = onInput->om().next_halfedge_handle(h)) {
         const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
-        auto ih = m.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
-        for (uint32_t j = 0; j < src % 3; ++j) ih = m.om().next_halfedge_handle(ih);
+        const auto ih = inputCorner(m.om(), src);
         ASSERT_EQ(onInput->om().texcoord2D(h), m.om().texcoord2D(ih));
       }
     }
@@ -1245,8 +1251,7 @@ TEST(Simplify, ReplaySharesRecordTopologyUnlessUVsDiffer) {
       ASSERT_EQ(eo.to_vertex_handle(h), go.to_vertex_handle(g));
       ASSERT_EQ(eo.point(eo.to_vertex_handle(h)), go.point(go.to_vertex_handle(g)));
       const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
-      auto ih = uvEdit.om().halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
-      for (uint32_t j = 0; j < src % 3; ++j) ih = uvEdit.om().next_halfedge_handle(ih);
+      const auto ih = inputCorner(uvEdit.om(), src);
       ASSERT_EQ(eo.texcoord2D(h), uvEdit.om().texcoord2D(ih));
       changed += !(eo.texcoord2D(h) == go.texcoord2D(g));
     }
