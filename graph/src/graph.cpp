@@ -360,7 +360,11 @@ Graph parseGraph(const std::string& text, const std::string& file, const std::ma
         b.err(bptr + "/count", e.what());
         continue;
       }
-      std::string index = blk.value("index", std::string("i"));
+      if (blk.contains("index") && !blk["index"].is_string()) {
+        b.err(bptr + "/index", "expected a variable name (string), got " + typeName(blk["index"]));
+        continue;
+      }
+      const std::string index = blk.value("index", std::string("i"));
       static const Json kEmpty = Json::object();
       const Json& bnodes = blk.contains("nodes") ? blk["nodes"] : kEmpty;  // raws point into the document
       if (!bnodes.is_object()) { b.err(bptr + "/nodes", "expected an object of nodes"); continue; }

@@ -238,6 +238,16 @@ TEST(Repeat, ErrorsNameTheBlockPointerAndInstance) {
   EXPECT_NE(d[0].message.find("(in lod2/x)"), std::string::npos) << d[0].message;
 }
 
+// A non-string repeat index (found by fuzz_graph: a JSON type_error escaped the parser) is a located diagnostic.
+TEST(Repeat, NonStringIndexIsALocatedError) {
+  for (const char* index : {R"({"r": "${k}"})", "3", "null", "[\"k\"]"}) {
+    auto d = diagnose(std::string(R"({"version": 1, "repeat": {"lod": {"count": 2, "index": )") + index +
+                      R"(, "nodes": {"x": {"type": "TestNumber", "params": {"value": 1}}}}}})");
+    ASSERT_EQ(d.size(), 1u) << index;
+    EXPECT_EQ(d[0].pointer, "/repeat/lod/index") << index;
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Cache behaviour.
 
