@@ -18,6 +18,8 @@
 #include <string>
 #include <ctime>
 
+#include <sys/resource.h>
+
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
 #include "lodgraph/bytes.hpp"
@@ -35,6 +37,13 @@ using namespace lodgraph;
 namespace S = lodgraph::simplify;
 
 namespace {
+
+// Minor page faults of the process so far.
+long minorFaults() {
+  rusage ru;
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_minflt;
+}
 
 // Thread CPU time in seconds (the machine may be shared: wall time would mostly measure the others).
 double cpuSeconds() {
@@ -123,16 +132,29 @@ void BM_Simplify(benchmark::State& state) {
   o.resolution = c->r;
   o.placement = qem ? S::Placement::Qem : S::Placement::Volume;
   S::Stats st;
-  double loop = 1e30, setup = 1e30;
+  double loop = 1e30, setup = 1e30, best = 1e30;
+  long faults = 0;
   for (auto _ : state) {  // what the Simplify node does: simplify, then replay over its own input (no re-hash)
     state.PauseTiming();
     const Mesh in = unhashedCopy(*c->mesh);  // a fresh input each time: the simplification pays its hashing
+    const long f0 = minorFaults();
+    const auto t0 = std::chrono::steady_clock::now();
     state.ResumeTiming();
     auto rec = S::simplifyMacroSurfaces(in, o, intr, &st);
     auto out = S::replayPrefilterOnInput(*rec, in, intr);
     benchmark::DoNotOptimize(out.get());
+    state.PauseTiming();
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    faults += minorFaults() - f0;
+    out.reset(), rec.reset();  // the node's outputs live on in the cache: their release is not the node's time
+    state.ResumeTiming();
     loop = std::min(loop, st.loopSeconds), setup = std::min(setup, st.setupSeconds);
   }
+  // Minor page faults per run (first touch of memory the allocator took fresh from the kernel: each costs ~10 us on
+  // the Firecracker VMs here, so the mean time depends on how much of the node's memory the allocator recycles from
+  // the previous iteration) and the best run (fewest faults) per collapse.
+  state.counters["faults"] = double(faults) / double(state.iterations());
+  state.counters["best_s_per_collapse"] = st.collapses ? best / double(st.collapses) : 0.0;
   // The node's time split (best iteration, wall clock): the collapse loop alone per collapse, and its set-up
   // (active region, quadrics, first evaluation of every edge, heapify); the rest of the node's time is the
   // input checks, the output mesh and the replay.
@@ -444,7 +466,8 @@ void Args(benchmark::internal::Benchmark* b) {
 
 }  // namespace
 
-BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5);
+// Warm-up: the allocator's first runs in a process take every large block fresh from the kernel (faults).
+BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5)->MinWarmUpTime(1.0);
 BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5);
 BENCHMARK(BM_OutputHash)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ReplayLevels)->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4}})->Unit(benchmark::kMillisecond)->MinTime(0.2);
