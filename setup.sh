@@ -21,6 +21,8 @@ PKGS="build-essential cmake ninja-build pkg-config ccache git
   nlohmann-json3-dev libtbb-dev libxxhash-dev libvalijson-dev libcli11-dev libtinygltf-dev
   libgtest-dev libgmock-dev libbenchmark-dev libmeshoptimizer-dev openimageio-tools libopenvdb-tools
   clang libclang-rt-14-dev"
+# The suite's report tests load the HTML report in headless Chromium (tests/unit/test_eval_report.cpp).
+case "$job" in test | sanitize) PKGS="$PKGS chromium" ;; esac
 
 missing=""
 for p in $PKGS; do
