@@ -1067,11 +1067,18 @@ class Simplifier {
         const bool vol2 = vol && !locked_[n] && !locked_[other];
         const uint8_t fk = ef_[k];
         if ((fk & kRejMask) == kRej) {  // kRejOwn = the edge itself is too long: only moving an endpoint can change that
-          // Out of the heap since its rejection. Its placement may have changed (volume sums): back in the heap
-          // with its old key, re-evaluated when popped (cheaper than evaluating it now); else re-queued if it
-          // passes the length test now.
-          ef_[k] = uint8_t((fk & kDir) | (vol2 ? kDirty : 0));
-          if (std::isfinite(es_[k].cost)) vol2 ? heap_.set(k, es_[k].cost) : queue(k, es_[k].cost);
+          // Out of the heap since its rejection; re-queued if it passes the length test now. Its placement may
+          // have changed (volume sums): then it is evaluated first. (Putting it back dirty with its old key
+          // instead, to be evaluated when popped, cost a pop and an evaluation for each of the many that then fail
+          // the length test again: spot at r = 0.03 diagonal, 15.4k pops for 981 collapses against 11.4k; and
+          // it popped an edge whose cost had fallen only when its stale key came up.)
+          ef_[k] = uint8_t(fk & kDir);
+          if (vol2) {
+            const double c = evalEdge(k);
+            if (std::isfinite(c)) queue(k, c);
+          } else if (std::isfinite(es_[k].cost)) {
+            queue(k, es_[k].cost);
+          }
         } else if (vol2) {
           ef_[k] = uint8_t(fk | kDirty);
         }
