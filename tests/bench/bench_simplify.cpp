@@ -202,11 +202,14 @@ void BM_Replay(benchmark::State& state) {
     full = std::min(full, cpuSeconds() - t0);
   }
   double best = 1e30, cold = 1e30;
+  long faults = 0;
   for (auto _ : state) {
+    const long f0 = minorFaults();
     double t0 = cpuSeconds();
     auto out = S::replayPrefilter(*rec, *c->mesh, intr);
     benchmark::DoNotOptimize(out.get());
     best = std::min(best, cpuSeconds() - t0);
+    faults += minorFaults() - f0;
     out.reset();
     const Mesh fresh = unhashedCopy(*c->mesh);
     t0 = cpuSeconds();
@@ -218,6 +221,9 @@ void BM_Replay(benchmark::State& state) {
   state.counters["full_ms"] = full * 1e3;
   state.counters["replay_ms"] = best * 1e3;
   state.counters["speedup"] = full / best;
+  // Minor page faults per (memoized) replay: its output columns are fresh memory unless the allocator recycles the
+  // previous iteration's (~10 us each on the VMs here: on oak_film 3k of them are ~25 ms against a ~4 ms replay).
+  state.counters["replay_faults"] = double(faults) / double(state.iterations());
   state.counters["replay_cold_ms"] = cold * 1e3;
   state.counters["speedup_cold"] = full / cold;
 }
@@ -468,7 +474,7 @@ void Args(benchmark::internal::Benchmark* b) {
 
 // Warm-up: the allocator's first runs in a process take every large block fresh from the kernel (faults).
 BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5)->MinWarmUpTime(1.0);
-BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5);
+BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5)->MinWarmUpTime(0.5);
 BENCHMARK(BM_OutputHash)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ReplayLevels)->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4}})->Unit(benchmark::kMillisecond)->MinTime(0.2);
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
