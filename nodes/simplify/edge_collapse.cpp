@@ -1073,12 +1073,8 @@ class Simplifier {
           // the length test again: spot at r = 0.03 diagonal, 15.4k pops for 981 collapses against 11.4k; and
           // it popped an edge whose cost had fallen only when its stale key came up.)
           ef_[k] = uint8_t(fk & kDir);
-          if (vol2) {
-            const double c = evalEdge(k);
-            if (std::isfinite(c)) queue(k, c);
-          } else if (std::isfinite(es_[k].cost)) {
-            queue(k, es_[k].cost);
-          }
+          const double c = vol2 ? evalEdge(k) : es_[k].cost;
+          if (std::isfinite(c)) queue(k, c);
         } else if (vol2) {
           ef_[k] = uint8_t(fk | kDirty);
         }
