@@ -1018,8 +1018,9 @@ class Simplifier {
     ++st_.collapses;
 
     // Edges around `to`: new quadric and neighbourhood -> re-evaluate. Edges around its neighbours:
-    // their legality may have changed (rejected ones go back into the heap) and, for volume placement,
-    // their placement too (marked dirty: re-evaluated when popped).
+    // their legality may have changed (rejected ones are re-queued if they pass the length test, re-evaluated
+    // first under volume placement) and, for volume placement, their placement too (those in the heap are marked
+    // dirty: re-evaluated when popped).
     // Lazy update: if the edge is in the heap with a key <= its new cost (the common case, quadrics
     // only grow), keep that entry and mark the edge dirty: it is re-evaluated when popped.
     const bool vol = opt_.placement == Placement::Volume;
@@ -1068,10 +1069,8 @@ class Simplifier {
         const uint8_t fk = ef_[k];
         if ((fk & kRejMask) == kRej) {  // kRejOwn = the edge itself is too long: only moving an endpoint can change that
           // Out of the heap since its rejection; re-queued if it passes the length test now. Its placement may
-          // have changed (volume sums): then it is evaluated first. (Putting it back dirty with its old key
-          // instead, to be evaluated when popped, cost a pop and an evaluation for each of the many that then fail
-          // the length test again: spot at r = 0.03 diagonal, 15.4k pops for 981 collapses against 11.4k; and
-          // it popped an edge whose cost had fallen only when its stale key came up.)
+          // have changed (volume sums): then it is evaluated first (back in the heap dirty at its old key instead,
+          // most failed the length test again when popped: spot at r = 0.03 diagonal, 15.4k pops against 11.4k).
           ef_[k] = uint8_t(fk & kDir);
           const double c = vol2 ? evalEdge(k) : es_[k].cost;
           if (std::isfinite(c)) queue(k, c);

@@ -152,7 +152,7 @@ void BM_Simplify(benchmark::State& state) {
   }
   // Minor page faults per run (first touch of memory the allocator took fresh from the kernel: each costs ~10 us on
   // the Firecracker VMs here, so the mean time depends on how much of the node's memory the allocator recycles from
-  // the previous iteration) and the best run (fewest faults) per collapse.
+  // the previous iteration) and the fastest run per collapse.
   state.counters["faults"] = double(faults) / double(state.iterations());
   state.counters["best_s_per_collapse"] = st.collapses ? best / double(st.collapses) : 0.0;
   // The node's time split (best iteration, wall clock): the collapse loop alone per collapse, and its set-up
