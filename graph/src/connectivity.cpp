@@ -31,8 +31,11 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     isNew[i] = he[i] < 0;
     if (!isNew[i] && face_[he[i]] >= 0) return false;
   }
-  std::pair<int32_t, int32_t> cache[18];
+  // The next/prev links to set, as pairs (first -> second): left uninitialized (a value-initialized pair array
+  // was a 144-byte rep stos per face, a fifth of this function's time).
+  int32_t cacheA[18], cacheB[18];
   int nc = 0;
+  auto link = [&](int32_t a, int32_t b) { cacheA[nc] = a, cacheB[nc] = b, ++nc; };
   for (int i = 0; i < 3; ++i) {  // re-link patches if necessary
     const int ii = i == 2 ? 0 : i + 1;
     if (isNew[i] || isNew[ii]) continue;
@@ -45,7 +48,7 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     const int32_t bn = next_[bp];
     if (bp == ip) return false;
     const int32_t ps = next_[ip], pe = prev_[in];
-    cache[nc++] = {bp, ps}, cache[nc++] = {pe, bn}, cache[nc++] = {ip, in};
+    link(bp, ps), link(pe, bn), link(ip, in);
   }
   for (int i = 0; i < 3; ++i) {  // new_edge(vh[i], vh[ii])
     if (!isNew[i]) continue;
@@ -63,25 +66,25 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     if (id) {
       const int32_t op = in ^ 1, on = ip ^ 1;
       if (id == 1) {
-        cache[nc++] = {prev_[in], on};
+        link(prev_[in], on);
         vHe_[v] = on;
       } else if (id == 2) {
-        cache[nc++] = {op, next_[ip]};
+        link(op, next_[ip]);
         vHe_[v] = next_[ip];
       } else if (vHe_[v] < 0) {
         vHe_[v] = on;
-        cache[nc++] = {op, on};
+        link(op, on);
       } else {
         const int32_t bn = vHe_[v], bp = prev_[bn];
-        cache[nc++] = {bp, on}, cache[nc++] = {op, bn};
+        link(bp, on), link(op, bn);
       }
-      cache[nc++] = {ip, in};
+      link(ip, in);
     } else {
       adjust[ii] = vHe_[v] == in;
     }
     face_[he[i]] = fh;
   }
-  for (int i = 0; i < nc; ++i) next_[cache[i].first] = cache[i].second, prev_[cache[i].second] = cache[i].first;
+  for (int i = 0; i < nc; ++i) next_[cacheA[i]] = cacheB[i], prev_[cacheB[i]] = cacheA[i];
   for (int i = 0; i < 3; ++i) {
     if (!adjust[i]) continue;
     const int32_t start = vHe_[vh[i]];  // adjust_outgoing_halfedge: first boundary halfedge, clockwise
