@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <random>
 #include <set>
@@ -1270,10 +1271,34 @@ TEST(Simplify, BadParams) {
   EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
   o.resolution = std::nan("");
   EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
-  Mesh bad = m;
-  bad.editOm().set_point(TriMesh::VertexHandle(0), Vec3(std::nan(""), 0, 0));
+  // A non-finite coordinate (NaN, +inf, -inf, in any component, on any vertex) is refused naming the vertex; the
+  // smallest subnormals are accepted (the test reads the exponent bits).
   o.resolution = 1;
-  EXPECT_THROW(S::simplifyMacroSurfaces(bad, o, intr), InputError);
+  const int nv = int(m.vertexCount());
+  const double inf = std::numeric_limits<double>::infinity();
+  int i = 0;
+  for (double x : {std::nan(""), inf, -inf})
+    for (int comp = 0; comp < 3; ++comp, ++i) {
+      Mesh bad = m;
+      const int v = (7 * i + 3) % nv;
+      Vec3 p = bad.om().point(TriMesh::VertexHandle(v));
+      p[comp] = x;
+      bad.editOm().set_point(TriMesh::VertexHandle(v), p);
+      try {
+        S::simplifyMacroSurfaces(bad, o, intr);
+        ADD_FAILURE() << "non-finite vertex " << v << " accepted";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("vertex " + std::to_string(v) + " has a non-finite position"), std::string::npos)
+            << e.what();
+      }
+    }
+  for (double x : {std::numeric_limits<double>::denorm_min(), -std::numeric_limits<double>::denorm_min()}) {
+    Mesh fine = m;
+    Vec3 p = fine.om().point(TriMesh::VertexHandle(1));
+    p[1] = x;
+    fine.editOm().set_point(TriMesh::VertexHandle(1), p);
+    EXPECT_NO_THROW(S::simplifyMacroSurfaces(fine, o, intr));
+  }
   // A deleted (not garbage-collected) face is refused with a located error (OpenMesh's face iterators skip it).
   Mesh holed = m;
   holed.editOm().delete_face(TriMesh::FaceHandle(3), false);
