@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,9 @@
 #include <nlohmann/json.hpp>
 
 #include "lodgraph/lodgraph.hpp"
+#ifdef LODGRAPH_TBBMALLOC
+#include "allocator_policy.hpp"
+#endif
 #include "test_support.hpp"
 
 using lodgraph::test::TempDir;
@@ -65,6 +69,17 @@ TEST(Cli, VersionNamesTheAllocatorInUse) {
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("(allocator " + expected + ")"), std::string::npos) << r.out;
 }
+
+#ifdef LODGRAPH_TBBMALLOC
+// The executables' allocator policy (cli/allocator_policy.cpp) is applied before main() in every executable linking
+// lodgraph_allocator (this test binary as the CLI): blocks >= 8 MiB are tbbmalloc huge objects, kept for reuse, unless
+// TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD names another value (then that one, read by tbbmalloc itself).
+TEST(Cli, AllocatorPolicyAppliedBeforeMain) {
+  const char* env = std::getenv("TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD");
+  const std::size_t expected = env ? std::size_t(std::strtoull(env, nullptr, 10)) : std::size_t(8) << 20;
+  EXPECT_EQ(lodgraph::executableHugeBlockThreshold(), expected);
+}
+#endif
 
 TEST(Cli, RunValidateAndExitCodes) {
   TempDir t;
