@@ -31,11 +31,11 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     isNew[i] = he[i] < 0;
     if (!isNew[i] && face_[he[i]] >= 0) return false;
   }
-  // The next/prev links to set, as pairs (first -> second): left uninitialized (a value-initialized pair array
-  // was a 144-byte rep stos per face, a fifth of this function's time).
+  // The next/prev links to set (next[cacheA[i]] = cacheB[i]), applied at the end; at most 9. Left uninitialized (a
+  // value-initialized std::pair array was a 144-byte rep stos per face, a fifth of this function's time).
   int32_t cacheA[18], cacheB[18];
   int nc = 0;
-  auto link = [&](int32_t a, int32_t b) { cacheA[nc] = a, cacheB[nc] = b, ++nc; };
+  auto link = [&](int32_t from, int32_t to) { cacheA[nc] = from, cacheB[nc] = to, ++nc; };
   for (int i = 0; i < 3; ++i) {  // re-link patches if necessary
     const int ii = i == 2 ? 0 : i + 1;
     if (isNew[i] || isNew[ii]) continue;

@@ -1212,7 +1212,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     uint64_t bad = 0;
     for (size_t i = 0; i < n3; ++i) {
       uint64_t u;
-      std::memcpy(&u, pts + i, 8);
+      std::memcpy(&u, pts + i, sizeof u);
       bad |= uint64_t((~u & kExp) == 0);
     }
     if (bad)

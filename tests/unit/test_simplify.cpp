@@ -1271,8 +1271,8 @@ TEST(Simplify, BadParams) {
   EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
   o.resolution = std::nan("");
   EXPECT_THROW(S::simplifyMacroSurfaces(m, o, intr), ParamError);
-  // A non-finite coordinate (NaN, +inf, -inf, in any component, on any vertex) is refused naming the vertex; the
-  // smallest subnormals are accepted (the test reads the exponent bits).
+  // A non-finite coordinate (NaN, +inf, -inf, in each component, on nine vertices) is refused naming the vertex; the
+  // smallest subnormals are accepted (the check reads the exponent bits).
   o.resolution = 1;
   const int nv = int(m.vertexCount());
   const double inf = std::numeric_limits<double>::infinity();
