@@ -120,11 +120,6 @@ if(LODGRAPH_TBBMALLOC AND NOT LODGRAPH_SANITIZE AND NOT LODGRAPH_FUZZ)
   target_link_libraries(lodgraph_allocator INTERFACE "-Wl,--push-state,--no-as-needed" TBB::tbbmalloc_proxy
     "-Wl,--pop-state")
   target_compile_definitions(lodgraph_allocator INTERFACE LODGRAPH_TBBMALLOC=1)
-  # The allocator policy (blocks >= 8 MiB are kept for reuse, not returned to the kernel by tbbmalloc's regular
-  # cleanup): compiled into each executable, see cli/allocator/allocator_policy.cpp.
-  target_sources(lodgraph_allocator INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/cli/allocator/allocator_policy.cpp)
-  target_include_directories(lodgraph_allocator INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/cli/allocator)
-  target_link_libraries(lodgraph_allocator INTERFACE TBB::tbbmalloc)
 endif()
 
 # --- cli/: the lodgraph executable -----------------------------------------------------------

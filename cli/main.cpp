@@ -15,9 +15,6 @@
 
 #include <CLI/CLI.hpp>
 
-#ifdef LODGRAPH_TBBMALLOC
-#include "allocator_policy.hpp"
-#endif
 #include "builtin.hpp"
 #include "eval_command.hpp"
 #include "lod_command.hpp"
@@ -142,11 +139,7 @@ int main(int argc, char** argv) {
   app.footer(kExitHelp);
   // Usage errors are one line, like every other error ("error: <what>"), so scripts can grep them.
   app.failure_message([](const CLI::App*, const CLI::Error& e) { return "error: " + std::string(e.what()) + " (see --help)\n"; });
-  std::string allocator = std::string("allocator ") + allocatorName();
-#ifdef LODGRAPH_TBBMALLOC
-  if (const std::string policy = describeAllocatorPolicy(); !policy.empty()) allocator += ", " + policy;
-#endif
-  app.set_version_flag("--version", std::string("lodgraph ") + versionString() + " (" + allocator + ")");
+  app.set_version_flag("--version", std::string("lodgraph ") + versionString() + " (allocator " + allocatorName() + ")");
   app.require_subcommand(1);
   std::vector<std::string> plugins;
   app.add_option("--plugin", plugins, "Load node types from a plugin (.so or a directory of them); also LODGRAPH_PLUGIN_PATH")

@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -16,9 +15,6 @@
 #include <nlohmann/json.hpp>
 
 #include "lodgraph/lodgraph.hpp"
-#ifdef LODGRAPH_TBBMALLOC
-#include "allocator_policy.hpp"
-#endif
 #include "test_support.hpp"
 
 using lodgraph::test::TempDir;
@@ -67,60 +63,8 @@ TEST(Cli, VersionNamesTheAllocatorInUse) {
   TempDir t;
   const Result r = cli("--version", t.str(), false);
   EXPECT_EQ(r.code, 0) << r.err;
-#ifdef LODGRAPH_TBBMALLOC
-  const std::string tail = ", keeps freed blocks >= 8 MiB)";  // the executables' policy, see the next test
-#else
-  const std::string tail = ")";
-#endif
-  EXPECT_NE(r.out.find("(allocator " + expected + tail), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(allocator " + expected + ")"), std::string::npos) << r.out;
 }
-
-#ifdef LODGRAPH_TBBMALLOC
-// The executables' allocator policy (cli/allocator/allocator_policy.cpp), applied before main() in every executable
-// linking lodgraph_allocator: tbbmalloc's huge-object threshold 8 MiB, unless TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD holds a
-// value tbbmalloc accepts (parsed by tbbmalloc's rules: strtol, digits, trailing space, no overflow, not negative).
-TEST(Cli, AllocatorPolicyThresholdAndItsOverride) {
-  using lodgraph::parseHugeThresholdVariable;
-  EXPECT_EQ(parseHugeThresholdVariable("16777216"), 16777216L);
-  EXPECT_EQ(parseHugeThresholdVariable("16777216 \t"), 16777216L);
-  EXPECT_EQ(parseHugeThresholdVariable(" 42"), 42L);  // strtol skips leading white space
-  EXPECT_EQ(parseHugeThresholdVariable("0"), 0L);
-  for (const char* bad : {"", " ", "abc", "16M", "12x3", "-1", "99999999999999999999999"})
-    EXPECT_FALSE(parseHugeThresholdVariable(bad).has_value()) << '"' << bad << '"';
-  EXPECT_FALSE(parseHugeThresholdVariable(nullptr).has_value());
-
-  // This process (ctest runs it without the variable, unless the user exported one).
-  const char* env = std::getenv("TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD");
-  if (!env || !parseHugeThresholdVariable(env)) {
-    EXPECT_EQ(lodgraph::executableHugeBlockThreshold(), std::size_t(8) << 20);
-    EXPECT_EQ(lodgraph::describeAllocatorPolicy(), "keeps freed blocks >= 8 MiB");
-  }
-  // The CLI, with each kind of value: --version states the threshold in effect.
-  TempDir t;
-  const std::string o = t / "version.txt";
-  auto version = [&](const std::string& value) {
-    const std::string cmd = (value == "<unset>" ? std::string("env -u TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD ")
-                                                : "env TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD='" + value + "' ") +
-                            LODGRAPH_CLI + " --version >" + o + " 2>&1";
-    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
-    return slurp(o);
-  };
-  const std::pair<const char*, const char*> cases[] = {
-      {"<unset>", ", keeps freed blocks >= 8 MiB)"},
-      {"abc", ", keeps freed blocks >= 8 MiB)"},        // refused by tbbmalloc: the policy's own value
-      {"-1", ", keeps freed blocks >= 8 MiB)"},
-      {"16777216", ", keeps freed blocks >= 16 MiB)"},   // the user's value
-      {"16777216 ", ", keeps freed blocks >= 16 MiB)"},
-      {"12582913", ", keeps freed blocks >= 12582913 bytes)"},
-      {"1048576", ", keeps freed blocks >= 8 MiB)"},     // tbbmalloc raises it to its smallest, 8 MiB
-      {"1099511627776", "(allocator tbbmalloc)"},      // 1 TiB: no huge objects (tbbmalloc's own default)
-  };
-  for (const auto& [value, expected] : cases) {
-    const std::string out = version(value);
-    EXPECT_NE(out.find(expected), std::string::npos) << value << ": " << out;
-  }
-}
-#endif
 
 TEST(Cli, RunValidateAndExitCodes) {
   TempDir t;
