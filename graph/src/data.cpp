@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <cmath>
 
 #include <openvdb/io/Stream.h>
 
@@ -141,6 +142,24 @@ bool Mesh::attributesConsistent() const {
   const size_t nf = om().n_faces();
   return albedo.size() == nf && specular.size() == nf && sggx.size() == nf && coverage.size() == nf &&
          material.size() == nf && macro.size() == nf && source.size() == nf;
+}
+
+int64_t firstNonFiniteVertex(const TriMesh& om) {
+  // inf and NaN have every exponent bit set: an OR over that test (an integer chain, one cycle per coordinate)
+  // decides, the exact search runs only when something is bad.
+  const double* pts = om.n_vertices() ? om.points()->data() : nullptr;
+  const size_t n3 = 3 * om.n_vertices();
+  constexpr uint64_t kExp = 0x7ff0000000000000ull;
+  uint64_t bad = 0;
+  for (size_t i = 0; i < n3; ++i) {
+    uint64_t u;
+    std::memcpy(&u, pts + i, sizeof u);
+    bad |= uint64_t((~u & kExp) == 0);
+  }
+  if (bad)
+    for (size_t i = 0; i < n3; ++i)
+      if (!std::isfinite(pts[i])) return int64_t(i / 3);
+  return -1;
 }
 
 double Mesh::faceArea(TriMesh::FaceHandle f) const {

@@ -42,13 +42,10 @@ MacroTopology buildMacroTopology(const Mesh& m) {
   const TriMesh& om = m.om();
   MacroTopology t;
   const size_t nv = om.n_vertices(), nf = om.n_faces(), ne = om.n_edges();
+  if (const int64_t bad = firstNonFiniteVertex(om); bad >= 0)
+    throw InputError("vertex " + std::to_string(bad) + " has a non-finite coordinate", m.sourceName);
   t.pos.resize(nv);
-  for (size_t i = 0; i < nv; ++i) {
-    const auto& p = om.point(TriMesh::VertexHandle(int(i)));
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      throw InputError("vertex " + std::to_string(i) + " has a non-finite coordinate", m.sourceName);
-    t.pos[i] = p;
-  }
+  for (size_t i = 0; i < nv; ++i) t.pos[i] = om.point(TriMesh::VertexHandle(int(i)));
   const bool fstat = om.has_face_status(), estat = om.has_edge_status(), vstat = om.has_vertex_status();
   t.ev.assign(ne, {-1, -1});
   for (size_t i = 0; i < ne; ++i) {

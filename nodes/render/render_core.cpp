@@ -124,10 +124,10 @@ std::unique_ptr<MeshScene> buildMeshScene(const Mesh& m, AlphaSource alpha) {
   }
   std::vector<std::array<float, 3>> verts;
   verts.reserve(m.vertexCount());
+  if (const int64_t bad = firstNonFiniteVertex(m.om()); bad >= 0)
+    throw InputError("vertex " + std::to_string(bad) + " has a non-finite position", where);
   for (auto v : m.om().vertices()) {
     auto p = m.om().point(v);
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      throw InputError("vertex " + std::to_string(v.idx()) + " has a non-finite position", where);
     verts.push_back({float(p[0]), float(p[1]), float(p[2])});
   }
   std::vector<std::array<uint32_t, 3>> opaqueTri, partialTri;

@@ -1203,23 +1203,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   }
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
-  {
-    // inf and NaN have every exponent bit set: one branch-free pass over the bits (an OR chain: one cycle per
-    // coordinate, where a floating-point sum's chain takes four), then the first bad vertex.
-    const double* pts = iom.points()->data();
-    const size_t n3 = 3 * iom.n_vertices();
-    constexpr uint64_t kExp = 0x7ff0000000000000ull;
-    uint64_t bad = 0;
-    for (size_t i = 0; i < n3; ++i) {
-      uint64_t u;
-      std::memcpy(&u, pts + i, sizeof u);
-      bad |= uint64_t((~u & kExp) == 0);
-    }
-    if (bad)
-      for (size_t i = 0; i < n3; ++i)
-        if (!std::isfinite(pts[i]))
-          throw InputError("Simplify: vertex " + std::to_string(i / 3) + " has a non-finite position", in.sourceName);
-  }
+  if (const int64_t v = firstNonFiniteVertex(iom); v >= 0)
+    throw InputError("Simplify: vertex " + std::to_string(v) + " has a non-finite position", in.sourceName);
 
   Stats localStats;
   Stats& st = stats ? *stats : localStats;

@@ -27,10 +27,10 @@ voxel::TriangleSoup buildVoxelSoup(const Mesh& mesh, VoxelFaceSelection sel, con
   const bool tex = maps && maps->size() > 0;
   if (tex) s.alphaMaps = maps;
   s.positions.reserve(mesh.vertexCount());
+  if (const int64_t bad = firstNonFiniteVertex(mesh.om()); bad >= 0)
+    throw InputError("vertex " + std::to_string(bad) + " has a non-finite position", where);
   for (auto v : mesh.om().vertices()) {
     auto p = mesh.om().point(v);
-    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      throw InputError("vertex " + std::to_string(v.idx()) + " has a non-finite position", where);
     s.positions.push_back({float(p[0]), float(p[1]), float(p[2])});
   }
   for (auto f : mesh.om().faces()) {

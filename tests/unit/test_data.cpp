@@ -3,12 +3,16 @@
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <cstring>
 #include <filesystem>
 #include <random>
 #include <sstream>
 
+#include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
+#include "voxel/Voxelize.hpp"
 #include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/lodgraph.hpp"
 #include "mesh_support.hpp"
@@ -455,4 +459,56 @@ TEST(Data, MeshStreamWithNonManifoldFaceIsCorrupt) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("corrupt mesh: face 2 is not manifold"), std::string::npos) << e.what();
   }
+}
+
+// firstNonFiniteVertex (the stages' shared refusal of NaN / inf positions) against a plain std::isfinite scan, on
+// random positions with bad coordinates at random places, finite extremes (DBL_MAX, subnormals, -0) and no
+// vertices; and the stages that use it name the vertex it finds.
+TEST(Data, FirstNonFiniteVertexEqualsScan) {
+  using L = std::numeric_limits<double>;
+  const double specials[] = {L::quiet_NaN(), -L::quiet_NaN(), L::infinity(), -L::infinity(), L::max(), -L::max(),
+                             L::denorm_min(), -L::denorm_min(), L::min(), -0.0, 0.0};
+  std::mt19937 rng(7);
+  auto scan = [](const TriMesh& om) -> int64_t {
+    for (size_t v = 0; v < om.n_vertices(); ++v)
+      for (int k = 0; k < 3; ++k)
+        if (!std::isfinite(om.point(TriMesh::VertexHandle(int(v)))[k])) return int64_t(v);
+    return -1;
+  };
+  EXPECT_EQ(firstNonFiniteVertex(TriMesh()), -1);
+  int bad = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    TriMesh om;
+    const int nv = 1 + int(rng() % 200);
+    std::uniform_real_distribution<double> u(-1e3, 1e3);
+    for (int v = 0; v < nv; ++v) om.add_vertex(TriMesh::Point(u(rng), u(rng), u(rng)));
+    for (int j = 0, n = int(rng() % 4); j < n; ++j) {
+      TriMesh::Point& p = om.point(TriMesh::VertexHandle(int(rng() % nv)));
+      p[rng() % 3] = specials[rng() % std::size(specials)];
+    }
+    const int64_t expect = scan(om);
+    bad += expect >= 0;
+    ASSERT_EQ(firstNonFiniteVertex(om), expect) << "trial " << trial;
+  }
+  EXPECT_GT(bad, 50);  // both outcomes were exercised
+  EXPECT_LT(bad, 250);
+
+  // The stages: a 2x1 quad strip with vertex 4's z made NaN.
+  Mesh m;
+  TriMesh& om = m.editOm();
+  TriMesh::VertexHandle v[6];
+  for (int i = 0; i < 6; ++i) v[i] = om.add_vertex(TriMesh::Point(i % 3, i / 3, 0));
+  m.addTriangle(v[0], v[1], v[4]), m.addTriangle(v[0], v[4], v[3]);
+  m.addTriangle(v[1], v[2], v[5]), m.addTriangle(v[1], v[5], v[4]);
+  m.editOm().point(v[4])[2] = L::quiet_NaN();
+  auto expectNamed = [](auto&& stage, const char* what) {
+    try {
+      stage();
+      ADD_FAILURE() << what << " accepted a NaN vertex";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("vertex 4 has a non-finite"), std::string::npos) << what << ": " << e.what();
+    }
+  };
+  expectNamed([&] { classify::buildMacroTopology(m); }, "classification");
+  expectNamed([&] { buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr); }, "voxelization");
 }

@@ -204,6 +204,11 @@ class Mesh {
   friend std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r);
 };
 
+// The index of the first vertex with a non-finite coordinate (NaN, +inf, -inf), or -1 if every position is finite.
+// One branch-free pass over the coordinates' exponent bits, then a search only if one is bad. Each stage that
+// refuses such input (Simplify, classification, voxelization, rendering) names the vertex from it.
+int64_t firstNonFiniteVertex(const TriMesh& om);
+
 // Isotropic surface SGGX for a normal n and GGX roughness alpha: S = n nᵀ + α² (I − n nᵀ), plus eps·I.
 Sggx surfaceSggx(const OpenMesh::Vec3d& n, double alpha, double eps = 1e-4);
 
