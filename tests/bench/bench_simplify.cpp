@@ -471,14 +471,25 @@ void Args(benchmark::internal::Benchmark* b) {
   b->Args({2, 0, 300, 0})->Args({2, 1, 50, 0});
   b->Unit(benchmark::kMillisecond);
 }
+// The all-macro cases at the next two LoD resolutions (the paper doubles r per level: 2r, 4r with r = 0.03 x
+// diagonal), BM_Simplify and BM_Meshopt side by side: how the per-collapse cost depends on the share of faces that
+// collapse (362 collapses on oak_medium's 13.8k faces at r: its per-face passes, the active region, output mesh and
+// input hashing, then weigh as much as the collapse loop).
+void LevelArgs(benchmark::internal::Benchmark* b) {
+  for (int which : {0, 1, 2})
+    for (int rel : {600, 1200}) b->Args({which, 0, rel, 0});
+  b->Unit(benchmark::kMillisecond);
+}
 
 }  // namespace
 
 // Warm-up: the allocator's first runs in a process take every large block fresh from the kernel (faults).
 BENCHMARK(BM_Simplify)->Apply(Args)->Args({3, 0, 100, 1})->Args({1, 0, 300, 1})->Args({2, 0, 300, 1})->MinTime(0.5)->MinWarmUpTime(1.0);
+BENCHMARK(BM_Simplify)->Name("BM_SimplifyLevels")->Apply(LevelArgs)->MinTime(0.5)->MinWarmUpTime(0.5);
 BENCHMARK(BM_Replay)->Apply(Args)->MinTime(0.5)->MinWarmUpTime(0.5);
 BENCHMARK(BM_OutputHash)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ReplayLevels)->ArgsProduct({{0, 1, 2}, {0, 1, 2, 3, 4}})->Unit(benchmark::kMillisecond)->MinTime(0.2);
 #ifdef LODGRAPH_HAVE_MESHOPTIMIZER
 BENCHMARK(BM_Meshopt)->Apply(Args)->MinTime(0.5);
+BENCHMARK(BM_Meshopt)->Name("BM_MeshoptLevels")->Apply(LevelArgs)->MinTime(0.5);
 #endif
