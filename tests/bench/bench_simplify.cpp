@@ -473,8 +473,8 @@ void Args(benchmark::internal::Benchmark* b) {
 }
 // The all-macro cases at the next two LoD resolutions (the paper doubles r per level: 2r, 4r with r = 0.03 x
 // diagonal), BM_Simplify and BM_Meshopt side by side: how the per-collapse cost depends on the share of faces that
-// collapse (362 collapses on oak_medium's 13.8k faces at r: its per-face passes, the active region, output mesh and
-// input hashing, then weigh as much as the collapse loop).
+// collapse (362 collapses on oak_medium's 13.8k faces at r: its passes over every face, the input pass with the
+// topology hash and the output mesh build, then cost as much as the collapse loop).
 void LevelArgs(benchmark::internal::Benchmark* b) {
   for (int which : {0, 1, 2})
     for (int rel : {600, 1200}) b->Args({which, 0, rel, 0});

@@ -4,14 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <random>
 #include <sstream>
 
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
+#include "render/render_core.hpp"
 #include "voxel/Voxelize.hpp"
 #include "lodgraph/data/connectivity.hpp"
 #include "lodgraph/lodgraph.hpp"
@@ -463,7 +464,7 @@ TEST(Data, MeshStreamWithNonManifoldFaceIsCorrupt) {
 
 // firstNonFiniteVertex (the stages' shared refusal of NaN / inf positions) against a plain std::isfinite scan, on
 // random positions with bad coordinates at random places, finite extremes (DBL_MAX, subnormals, -0) and no
-// vertices; and the stages that use it name the vertex it finds.
+// vertices; and the stages that use it (classification, voxelization, rendering) name the vertex it finds.
 TEST(Data, FirstNonFiniteVertexEqualsScan) {
   using L = std::numeric_limits<double>;
   const double specials[] = {L::quiet_NaN(), -L::quiet_NaN(), L::infinity(), -L::infinity(), L::max(), -L::max(),
@@ -511,4 +512,12 @@ TEST(Data, FirstNonFiniteVertexEqualsScan) {
   };
   expectNamed([&] { classify::buildMacroTopology(m); }, "classification");
   expectNamed([&] { buildVoxelSoup(m, VoxelFaceSelection::All, nullptr, nullptr); }, "voxelization");
+  expectNamed(
+      [&] {
+        Interrupter intr;
+        render::RenderOptions ro;
+        ro.alpha = render::AlphaSource::Faces, ro.spp = 1;
+        render::renderScene(&m, nullptr, render::makeCameras({0, 0, 0}, {2, 1, 1}, render::CameraOptions{}), ro, intr);
+      },
+      "rendering");
 }
