@@ -1255,8 +1255,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   // of face f is input corner k of F (its halfedge he[k] from addFace), so its UV is that input corner's.
   {
     TriConnectivityBuilder b(size_t(nvo), nfo);
-    std::vector<uint8_t> mac(nfo);
-    std::vector<int32_t> src(nfo);
+    FaceColumn<uint8_t>::Vector mac(nfo);
+    FaceColumn<int32_t>::Vector src(nfo);
     // Halfedge UVs, (0, 0) where no corner writes one (new edges' boundary halfedges): sized up front to the
     // builder's reserve, 2 (F + V + 16) (exceeded when the Euler characteristic is below -16, e.g. genus > 9 or
     // many holes: then doubled), cut to the built count.
@@ -1337,8 +1337,8 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   // Rows gathered from the faces in first-use order (spread over the mesh): each face's four columns requested
   // kAhead rows ahead. Every row is written before it is read (no zero fill).
   const size_t nrows = plan.rowFace.size();
-  std::unique_ptr<double[]> attrBuf(new double[nrows * kChannels]);
-  double* attrs = attrBuf.get();
+  LargeBuffer<double> attrBuf(nrows * kChannels);
+  double* attrs = attrBuf.data();
   constexpr size_t kAhead = 8;
   for (size_t r = 0; r < nrows; ++r) {
     if (r + kAhead < nrows) {

@@ -222,9 +222,10 @@ void BM_Replay(benchmark::State& state) {
   state.counters["replay_ms"] = best * 1e3;
   state.counters["speedup"] = full / best;
   // Minor page faults per (memoized) replay: its output columns are fresh memory unless the allocator recycles the
-  // previous iteration's (~10 us each on the VMs here). On oak_film after other benchmarks in the same process,
-  // tbbmalloc's large-object cache cleanup returns them to the kernel: 2,096 faults, ~21 ms against a ~3.3 ms replay
-  // (none with TBB_MALLOC_SET_HUGE_SIZE_THRESHOLD=8388608, see README).
+  // previous iteration's (~9 us per 4 KiB page on the VMs here). On oak_film after other benchmarks in the same
+  // process, tbbmalloc's large-object cache returns them to the kernel: 2,096 faults, ~21 ms against a ~3.4 ms
+  // replay, until the columns and the replay buffer took 2 MiB pages (LargeArrayAllocator, lodgraph/memory.hpp):
+  // 58 faults, 4.8 ms (see README).
   state.counters["replay_faults"] = double(faults) / double(state.iterations());
   state.counters["replay_cold_ms"] = cold * 1e3;
   state.counters["speedup_cold"] = full / cold;

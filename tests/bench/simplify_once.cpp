@@ -50,5 +50,6 @@ int main(int argc, char** argv) {
     S::simplifyMacroSurfaces(m, o, intr, &st);
   }
   std::printf("faces %zu collapses %zu pops %zu evaluations %zu\n", st.inputFaces, st.collapses, st.heapPops, st.evaluations);
+  std::printf("rejected: length %zu link %zu flip %zu error %zu; free vertices %zu locked %zu\n", st.rejectedLength, st.rejectedLink, st.rejectedFlip, st.rejectedError, st.freeVertices, st.lockedVertices);
   return 0;
 }

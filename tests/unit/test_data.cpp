@@ -6,7 +6,9 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <random>
 #include <sstream>
 
@@ -520,4 +522,58 @@ TEST(Data, FirstNonFiniteVertexEqualsScan) {
         render::renderScene(&m, nullptr, render::makeCameras({0, 0, 0}, {2, 1, 1}, render::CameraOptions{}), ro, intr);
       },
       "rendering");
+}
+
+namespace {
+// The VmFlags line of the /proc/self/smaps mapping that contains address a ("" if none).
+std::string vmFlagsAt(const void* a) {
+  std::ifstream in("/proc/self/smaps");
+  std::string line;
+  bool inside = false;
+  const uintptr_t x = reinterpret_cast<uintptr_t>(a);
+  while (std::getline(in, line)) {
+    uintptr_t lo = 0, hi = 0;
+    if (std::sscanf(line.c_str(), "%lx-%lx ", &lo, &hi) == 2 && line.find('-') < line.find(' ')) {
+      inside = x >= lo && x < hi;
+      continue;
+    }
+    if (inside && line.rfind("VmFlags:", 0) == 0) return line;
+  }
+  return "";
+}
+bool hasHugeAdvice(const void* a) { return vmFlagsAt(a).find(" hg") != std::string::npos; }
+}  // namespace
+
+// LargeArrayAllocator (lodgraph/memory.hpp): requests of 2 MiB or more are 2 MiB-aligned and their whole 2 MiB pages
+// advised for transparent huge pages (the kernel flags the mapping "hg" in smaps), the tail after the last whole
+// page and smaller requests are not; the attribute columns use it.
+TEST(Data, LargeArraysAreHugePageAdvised) {
+  EXPECT_FALSE(adviseHugePages(nullptr, 8 * kHugePageBytes));
+  {
+    LargeBuffer<uint8_t> small(kHugePageBytes - 1);  // below the threshold: plain operator new, no advice
+    EXPECT_FALSE(adviseHugePages(small.data(), small.size()));
+  }
+  if (!std::filesystem::exists("/sys/kernel/mm/transparent_hugepage") || !std::filesystem::exists("/proc/self/smaps"))
+    GTEST_SKIP() << "no /sys/kernel/mm/transparent_hugepage or /proc/self/smaps: huge page advice not testable here";
+  // 3.5 MiB: one whole 2 MiB page advised, the 1.5 MiB tail not.
+  const size_t n = kHugePageBytes + kHugePageBytes / 2 + kHugePageBytes / 4;
+  LargeBuffer<uint8_t> buf(n);
+  ASSERT_EQ(reinterpret_cast<uintptr_t>(buf.data()) % kHugePageBytes, 0u);
+  EXPECT_TRUE(hasHugeAdvice(buf.data())) << vmFlagsAt(buf.data());
+  EXPECT_TRUE(hasHugeAdvice(buf.data() + kHugePageBytes - 1));
+  EXPECT_FALSE(hasHugeAdvice(buf.data() + kHugePageBytes)) << vmFlagsAt(buf.data() + kHugePageBytes);
+  EXPECT_FALSE(hasHugeAdvice(buf.data() + n - 1));
+  std::memset(buf.data(), 1, n);  // writable end to end
+  EXPECT_EQ(buf.data()[n - 1], 1);
+  // Not aligned to 2 MiB (inside the advised buffer's tail): a range holding no whole 2 MiB page gets none.
+  EXPECT_FALSE(adviseHugePages(buf.data() + kHugePageBytes + 4096, kHugePageBytes - 8192));
+
+  // A column of 2 MiB or more: aligned and advised; its copies too (same allocator).
+  Mesh m;
+  m.sggx.values().resize(kHugePageBytes / sizeof(Sggx) + 1);
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(m.sggx.data()) % kHugePageBytes, 0u);
+  EXPECT_TRUE(hasHugeAdvice(m.sggx.data()));
+  const Mesh copy = m;
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(copy.sggx.data()) % kHugePageBytes, 0u);
+  EXPECT_TRUE(copy.sggx == m.sggx);
 }

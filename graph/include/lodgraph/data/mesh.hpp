@@ -30,6 +30,7 @@
 
 #include "lodgraph/bytes.hpp"
 #include "lodgraph/hash.hpp"
+#include "lodgraph/memory.hpp"
 #include "lodgraph/value.hpp"
 
 namespace lodgraph {
@@ -79,10 +80,12 @@ struct Material {
 template <class T>
 class FaceColumn {
  public:
-  FaceColumn() : v_(std::make_shared<std::vector<T>>()) {}
-  FaceColumn(const FaceColumn& o) : v_(std::make_shared<std::vector<T>>(*o.v_)) {}
+  // The values' storage: large columns get 2 MiB pages (LargeArrayAllocator, lodgraph/memory.hpp).
+  using Vector = std::vector<T, LargeArrayAllocator<T>>;
+  FaceColumn() : v_(std::make_shared<Vector>()) {}
+  FaceColumn(const FaceColumn& o) : v_(std::make_shared<Vector>(*o.v_)) {}
   FaceColumn& operator=(const FaceColumn& o) {
-    if (this != &o) v_ = std::make_shared<std::vector<T>>(*o.v_);
+    if (this != &o) v_ = std::make_shared<Vector>(*o.v_);
     return *this;
   }
   T& operator[](TriMesh::FaceHandle f) { return own()[size_t(f.idx())]; }
@@ -92,19 +95,19 @@ class FaceColumn {
   T* data() { return own().data(); }
   const T* data() const { return v_->data(); }
   size_t size() const { return v_->size(); }
-  std::vector<T>& values() { return own(); }
-  const std::vector<T>& values() const { return *v_; }
+  Vector& values() { return own(); }
+  const Vector& values() const { return *v_; }
   // Makes this column share o's values (no copy).
   void share(const FaceColumn& o) { v_ = o.v_; }
   bool sharesWith(const FaceColumn& o) const { return v_ == o.v_; }
   bool operator==(const FaceColumn& o) const { return *v_ == *o.v_; }
 
  private:
-  std::vector<T>& own() {
-    if (v_.use_count() > 1) v_ = std::make_shared<std::vector<T>>(*v_);
+  Vector& own() {
+    if (v_.use_count() > 1) v_ = std::make_shared<Vector>(*v_);
     return *v_;
   }
-  std::shared_ptr<std::vector<T>> v_;
+  std::shared_ptr<Vector> v_;
 };
 
 // Content hashes of a mesh's topology (XXH3-128), see Mesh::topologyHashes.
