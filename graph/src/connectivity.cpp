@@ -12,10 +12,11 @@ using VH = TriMesh::VertexHandle;
 using FH = TriMesh::FaceHandle;
 using HH = TriMesh::HalfedgeHandle;
 
+static_assert(sizeof(int32_t) * 4 == 16, "He: four ints");
+
 TriConnectivityBuilder::TriConnectivityBuilder(size_t nv, size_t nf) : vHe_(nv, -1) {
   fHe_.reserve(nf);
-  const size_t nh = 2 * (nf + nv + 16);  // Euler bound on the edges
-  to_.reserve(nh), next_.reserve(nh), prev_.reserve(nh), face_.reserve(nh);
+  he_.reserve(2 * (nf + nv + 16));  // Euler bound on the edges
 }
 
 bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* heOut) {
@@ -29,7 +30,7 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     if (!boundaryVertex(vh[i])) return false;
     he[i] = find(vh[i], vh[ii]);
     isNew[i] = he[i] < 0;
-    if (!isNew[i] && face_[he[i]] >= 0) return false;
+    if (!isNew[i] && he_[he[i]].face >= 0) return false;
   }
   // The next/prev links to set (next[cacheA[i]] = cacheB[i]), applied at the end; at most 9. Left uninitialized (a
   // value-initialized std::pair array was a 144-byte rep stos per face, a fifth of this function's time).
@@ -40,22 +41,21 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     const int ii = i == 2 ? 0 : i + 1;
     if (isNew[i] || isNew[ii]) continue;
     const int32_t ip = he[i], in = he[ii];
-    if (next_[ip] == in) continue;
+    if (he_[ip].next == in) continue;
     const int32_t op = in ^ 1;
     int32_t bp = op;
-    do bp = next_[bp] ^ 1;
-    while (face_[bp] >= 0);
-    const int32_t bn = next_[bp];
+    do bp = he_[bp].next ^ 1;
+    while (he_[bp].face >= 0);
+    const int32_t bn = he_[bp].next;
     if (bp == ip) return false;
-    const int32_t ps = next_[ip], pe = prev_[in];
+    const int32_t ps = he_[ip].next, pe = he_[in].prev;
     link(bp, ps), link(pe, bn), link(ip, in);
   }
   for (int i = 0; i < 3; ++i) {  // new_edge(vh[i], vh[ii])
     if (!isNew[i]) continue;
     const int ii = i == 2 ? 0 : i + 1;
-    he[i] = int32_t(to_.size());
-    to_.push_back(vh[ii]), to_.push_back(vh[i]);
-    for (int k = 0; k < 2; ++k) next_.push_back(-1), prev_.push_back(-1), face_.push_back(-1);
+    he[i] = int32_t(he_.size());
+    he_.push_back({-1, vh[ii], -1, -1}), he_.push_back({-1, vh[i], -1, -1});
   }
   const int32_t fh = int32_t(fHe_.size());
   fHe_.push_back(he[0]);  // add_face sets he[2]; the caller then makes the halfedge pointing to c0 (he[0]) first
@@ -66,34 +66,34 @@ bool TriConnectivityBuilder::addFace(int32_t a, int32_t b, int32_t c, int32_t* h
     if (id) {
       const int32_t op = in ^ 1, on = ip ^ 1;
       if (id == 1) {
-        link(prev_[in], on);
+        link(he_[in].prev, on);
         vHe_[v] = on;
       } else if (id == 2) {
-        link(op, next_[ip]);
-        vHe_[v] = next_[ip];
+        link(op, he_[ip].next);
+        vHe_[v] = he_[ip].next;
       } else if (vHe_[v] < 0) {
         vHe_[v] = on;
         link(op, on);
       } else {
-        const int32_t bn = vHe_[v], bp = prev_[bn];
+        const int32_t bn = vHe_[v], bp = he_[bn].prev;
         link(bp, on), link(op, bn);
       }
       link(ip, in);
     } else {
       adjust[ii] = vHe_[v] == in;
     }
-    face_[he[i]] = fh;
+    he_[he[i]].face = fh;
   }
-  for (int i = 0; i < nc; ++i) next_[cacheA[i]] = cacheB[i], prev_[cacheB[i]] = cacheA[i];
+  for (int i = 0; i < nc; ++i) he_[cacheA[i]].next = cacheB[i], he_[cacheB[i]].prev = cacheA[i];
   for (int i = 0; i < 3; ++i) {
     if (!adjust[i]) continue;
     const int32_t start = vHe_[vh[i]];  // adjust_outgoing_halfedge: first boundary halfedge, clockwise
     for (int32_t h = start; h >= 0;) {
-      if (face_[h] < 0) {
+      if (he_[h].face < 0) {
         vHe_[vh[i]] = h;
         break;
       }
-      h = next_[h ^ 1];
+      h = he_[h ^ 1].next;
       if (h == start) break;
     }
   }
@@ -141,37 +141,21 @@ bool kernelLayoutMatches() {
 }  // namespace
 
 void TriConnectivityBuilder::writeTo(TriMesh& om) const {
-  om.resize(vHe_.size(), to_.size() / 2, fHe_.size());
-  if (kernelLayoutMatches()) {
-    // One sequential pass per array into the kernel's storage (the setters cost a handle check and, for next, a
-    // scattered write of the next halfedge's prev: prev_ already holds it).
-    if (!to_.empty()) {
-      int32_t* d = reinterpret_cast<int32_t*>(&om.edge(TriMesh::EdgeHandle(0)));
-      for (size_t h = 0, n = to_.size(); h < n; ++h, d += 4) d[0] = face_[h], d[1] = to_[h], d[2] = next_[h], d[3] = prev_[h];
-    }
+  om.resize(vHe_.size(), he_.size() / 2, fHe_.size());
+  if (kernelLayoutMatches()) {  // the kernel's records are he_'s, vHe_'s and fHe_'s: one copy per array
+    if (!he_.empty()) std::memcpy(&om.edge(TriMesh::EdgeHandle(0)), he_.data(), he_.size() * sizeof(He));
     if (!vHe_.empty()) std::memcpy(&om.vertex(VH(0)), vHe_.data(), vHe_.size() * 4);
     if (!fHe_.empty()) std::memcpy(&om.face(FH(0)), fHe_.data(), fHe_.size() * 4);
     return;
   }
   for (size_t v = 0; v < vHe_.size(); ++v) om.set_halfedge_handle(VH(int(v)), HH(vHe_[v]));
-  for (size_t h = 0; h < to_.size(); ++h) {
+  for (size_t h = 0; h < he_.size(); ++h) {
     const HH hh{int(h)};
-    om.set_vertex_handle(hh, VH(to_[h]));
-    om.set_next_halfedge_handle(hh, HH(next_[h]));
-    om.set_face_handle(hh, FH(face_[h]));
+    om.set_vertex_handle(hh, VH(he_[h].to));
+    om.set_next_halfedge_handle(hh, HH(he_[h].next));
+    om.set_face_handle(hh, FH(he_[h].face));
   }
   for (size_t f = 0; f < fHe_.size(); ++f) om.set_halfedge_handle(FH(int(f)), HH(fHe_[f]));
-}
-
-// find_halfedge: clockwise around a from its halfedge.
-int32_t TriConnectivityBuilder::find(int32_t a, int32_t b) const {
-  const int32_t start = vHe_[a];
-  for (int32_t h = start; h >= 0;) {
-    if (to_[h] == b) return h;
-    h = next_[h ^ 1];
-    if (h == start) break;
-  }
-  return -1;
 }
 
 }  // namespace lodgraph

@@ -485,8 +485,9 @@ class EdgeHeap {
 // that corner's halfedge represents the edge: the tie break and the collapse direction then depend only on the face
 // list, not on how the input kernel numbered its edges (a mesh read from a file and the same mesh loaded from the
 // cache, whose edge numbering differs, give the same bytes). A collapse merges two pairs of edges and the edge
-// incident to `to` keeps its id. Vertex -> incident faces lists (a pool with per-vertex capacity) make one-rings of
-// non-manifold (locked) vertices enumerable too.
+// incident to `to` keeps its id. Vertex -> corner lists (its corners 3f + k in its faces, a pool with per-vertex capacity)
+// make one-rings of non-manifold (locked) vertices enumerable too; a corner id is the halfedge entering the
+// vertex in that face, so a walk of the one-ring reads no face's corners to find the vertex among them.
 constexpr uint32_t kNone = 0xffffffffu;
 inline uint32_t nxt(uint32_t h) { return h % 3 == 2 ? h - 2 : h + 1; }
 inline uint32_t prv(uint32_t h) { return h % 3 == 0 ? h + 2 : h - 1; }
@@ -516,12 +517,12 @@ class VertexFaces {
     }
     pool_[s.off + s.cnt++] = f;
   }
-  void remove(uint32_t v, uint32_t f) {  // order-preserving
+  void removeFace(uint32_t v, uint32_t f) {  // v's corner in face f (order-preserving)
     Slot& s = slot_[v];
     uint32_t* d = pool_.data() + s.off;
     const uint32_t n = s.cnt;
     for (uint32_t i = 0; i < n; ++i)
-      if (d[i] == f) {
+      if (d[i] / 3 == f) {
         std::copy(d + i + 1, d + n, d + i);
         --s.cnt;
         return;
@@ -605,10 +606,6 @@ class Simplifier {
 
  private:
   const Vec3& P(uint32_t v) const { return P_[v]; }
-  uint32_t corner(uint32_t f, uint32_t v) const {
-    const uint32_t* c = &fv_[3 * size_t(f)];
-    return c[0] == v ? 0 : c[1] == v ? 1 : 2;
-  }
 
   // The loop works on the active region only: the free vertices and their neighbours (V1), every face touching V1
   // (F1) and the corners of F1, renumbered (local ids: faces in input order, vertices in order of first use by those
@@ -701,7 +698,7 @@ class Simplifier {
     const uint32_t nel = uint32_t(heOf_.size());
     vf_.init(count);
     for (uint32_t f = 0; f < nfl; ++f)
-      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], f);
+      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], 3 * f + k);
     mark_.assign(nl, 0);
     P_.resize(nl);
     locked_.resize(nl);
@@ -772,7 +769,7 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const Vec3& nf = N_[fs[i]];
+      const Vec3& nf = N_[fs[i] / 3];
       X0 += nf[0], X1 += nf[1], X2 += nf[2];
     }
     vsum_[v] = Vec3(X0, X1, X2);
@@ -790,7 +787,7 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t f = fs[i], k = corner(f, v), hin = 3 * f + k;
+      const uint32_t hin = fs[i];
       fn(edgeOf_[nxt(hin)], fv_[nxt(hin)]);
       if (opp_[hin] == kNone) fn(edgeOf_[hin], fv_[prv(hin)]);
     }
@@ -897,7 +894,7 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t* c = &fv_[3 * size_t(fs[i])];
+      const uint32_t* c = &fv_[3 * size_t(fs[i] / 3)];
       if ((c[0] == u || c[1] == u || c[2] == u) && (c[0] == w || c[1] == w || c[2] == w)) return true;
     }
     return false;
@@ -908,12 +905,11 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t f = fs[i], k = corner(f, v);
-      const uint32_t* c = &fv_[3 * size_t(f)];
-      const uint32_t b = c[k == 2 ? 0 : k + 1];
+      const uint32_t hin = fs[i];
+      const uint32_t b = fv_[nxt(hin)];
       if (b != other && (p - P(b)).sqrnorm() > r2_) return false;
-      if (opp_[3 * f + k] == kNone) {  // boundary edge entering v: its other end is a neighbour too
-        const uint32_t w = c[k == 0 ? 2 : k - 1];
+      if (opp_[hin] == kNone) {  // boundary edge entering v: its other end is a neighbour too
+        const uint32_t w = fv_[prv(hin)];
         if (w != other && (p - P(w)).sqrnorm() > r2_) return false;
       }
     }
@@ -964,12 +960,9 @@ class Simplifier {
       const uint32_t n = vf_.size(v);
       const uint32_t* fs = vf_.data(v);
       for (uint32_t i = 0; i < n; ++i) {
-        const uint32_t f = fs[i];
+        const uint32_t hin = fs[i], f = hin / 3;
         if (f == fl || f == fr) continue;
-        const uint32_t k = corner(f, v);
-        const uint32_t* c = &fv_[3 * size_t(f)];
-        const uint32_t b = c[k == 2 ? 0 : k + 1];
-        const Vec3 pb = P(b), pc = P(c[k == 0 ? 2 : k - 1]);
+        const Vec3 pb = P(fv_[nxt(hin)]), pc = P(fv_[prv(hin)]);
         const Vec3 nOld = cross(pb - pv, pc - pv), nNew = cross(pb - p, pc - p);
         const double so = nOld.sqrnorm(), sn = nNew.sqrnorm();
         if (so > 0 && (!(dot(nOld, nNew) > 0) || !(sn > 1e-24 * so))) {
@@ -1043,7 +1036,7 @@ class Simplifier {
       for (const auto& rn : ring_) {
         const uint32_t n = rn.second, cnt = vf_.size(n);
         const uint32_t* fs = vf_.data(n);
-        for (uint32_t i = 0; i < cnt; ++i) __builtin_prefetch(&N_[fs[i]]);
+        for (uint32_t i = 0; i < cnt; ++i) __builtin_prefetch(&N_[fs[i] / 3]);
       }
     for (const auto& [k, n] : ring_) {
       ef_[k] &= uint8_t(~(kRejMask | kDirty));
@@ -1056,8 +1049,7 @@ class Simplifier {
       const uint32_t n = rn.second, cnt = vf_.size(n);
       const uint32_t* fs = vf_.data(n);
       for (uint32_t i = 0; i < cnt; ++i)
-        __builtin_prefetch(&fv_[3 * size_t(fs[i])]), __builtin_prefetch(&edgeOf_[3 * size_t(fs[i])]),
-            __builtin_prefetch(&opp_[3 * size_t(fs[i])]);
+        __builtin_prefetch(&fv_[fs[i]]), __builtin_prefetch(&edgeOf_[fs[i]]), __builtin_prefetch(&opp_[fs[i]]);
     }
     for (const auto& rn : ring_) {
       const uint32_t n = rn.second;
@@ -1122,12 +1114,12 @@ class Simplifier {
     heOf_[edgeOf_[h]] = kNone;
     heap_.remove(edgeOf_[h]);
     faceAliveL_[fl] = faceAliveL_[fr] = 0;
-    vf_.remove(to, fl), vf_.remove(to, fr), vf_.remove(xl, fl), vf_.remove(xr, fr);
+    vf_.removeFace(to, fl), vf_.removeFace(to, fr), vf_.removeFace(xl, fl), vf_.removeFace(xr, fr);
     tmp_.assign(vf_.data(from), vf_.data(from) + vf_.size(from));
-    for (uint32_t f : tmp_) {
-      if (f == fl || f == fr) continue;
-      fv_[3 * size_t(f) + corner(f, from)] = to;
-      vf_.add(to, f);
+    for (uint32_t c : tmp_) {  // from's corners become to's (same corner of the same face)
+      if (c / 3 == fl || c / 3 == fr) continue;
+      fv_[c] = to;
+      vf_.add(to, c);
     }
     vf_.clear(from);
   }

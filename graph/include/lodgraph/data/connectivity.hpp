@@ -27,19 +27,35 @@ class TriConnectivityBuilder {
   // the face's halfedges: he[0] points to b (the face's halfedge), he[1] to c, he[2] to a.
   bool addFace(int32_t a, int32_t b, int32_t c, int32_t* he = nullptr);
   size_t faceCount() const { return fHe_.size(); }
-  size_t halfedgeCount() const { return to_.size(); }
+  size_t halfedgeCount() const { return he_.size(); }
   // The halfedge of face f: the one pointing to the face's second vertex (b of addFace(a, b, c)), so the
   // face's corners from its halfedge are b, c, a.
   int32_t faceHalfedge(size_t f) const { return fHe_[f]; }
-  int32_t nextHalfedge(int32_t h) const { return next_[size_t(h)]; }
+  int32_t nextHalfedge(int32_t h) const { return he_[size_t(h)].next; }
   // Resizes om to (nv, edges, faces) and writes the connectivity (vertex, halfedge and face links). Points and
   // other properties are left as they are (existing vertices keep their points; new elements get defaults).
   void writeTo(TriMesh& om) const;
 
  private:
-  bool boundaryVertex(int32_t v) const { return vHe_[v] < 0 || face_[vHe_[v]] < 0; }
-  int32_t find(int32_t a, int32_t b) const;
-  std::vector<int32_t> vHe_, to_, next_, prev_, face_, fHe_;
+  // A halfedge as OpenMesh's ArrayKernel stores it (face, to-vertex, next, prev; the two of an edge adjacent):
+  // find() reads a halfedge's target and its opposite's next from one edge record, and writeTo copies the
+  // array into the kernel as it is when the layouts match.
+  struct He {
+    int32_t face, to, next, prev;
+  };
+  bool boundaryVertex(int32_t v) const { return vHe_[v] < 0 || he_[vHe_[v]].face < 0; }
+  // find_halfedge(a, b): clockwise around a from its halfedge (-1: none).
+  int32_t find(int32_t a, int32_t b) const {
+    const int32_t start = vHe_[a];
+    for (int32_t h = start; h >= 0;) {
+      if (he_[h].to == b) return h;
+      h = he_[h ^ 1].next;
+      if (h == start) break;
+    }
+    return -1;
+  }
+  std::vector<He> he_;
+  std::vector<int32_t> vHe_, fHe_;
 };
 
 }  // namespace lodgraph
