@@ -225,7 +225,7 @@ void BM_Replay(benchmark::State& state) {
   // previous iteration's (~9 us per 4 KiB page on the VMs here). On oak_film after other benchmarks in the same
   // process, tbbmalloc's large-object cache returns them to the kernel: 2,096 faults, ~21 ms against a ~3.4 ms
   // replay, until the columns and the replay buffer took 2 MiB pages (LargeArrayAllocator, lodgraph/memory.hpp):
-  // 58 faults, 4.8 ms (see README).
+  // 53 faults, 4.3 ms (see README).
   state.counters["replay_faults"] = double(faults) / double(state.iterations());
   state.counters["replay_cold_ms"] = cold * 1e3;
   state.counters["speedup_cold"] = full / cold;

@@ -8,6 +8,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <new>
 #include <type_traits>
 
@@ -20,10 +21,13 @@ constexpr size_t kHugePageBytes = size_t(2) << 20;
 // affected. Returns true if advice was given (some whole aligned 2 MiB page lies inside the range).
 bool adviseHugePages(void* p, size_t bytes);
 
-// std::allocator for large per-element arrays (per-face attribute columns, replay buffers): a request of at least
-// kHugePageBytes is aligned to 2 MiB and advised (adviseHugePages), so that all of it but the tail after its last
-// whole 2 MiB page is faulted in 2 MiB at a time. The size is not rounded up (no resident memory beyond the
-// request's own pages); smaller requests are plain operator new. Stateless: all instances are equal.
+// std::allocator for large per-element arrays (per-face attribute columns, replay buffers, the connectivity
+// builder's halfedges): a request of at least kHugePageBytes gets a 2 MiB-aligned start inside a plain block 2 MiB
+// larger (the block's own address is kept just before the start), and its whole 2 MiB pages are advised
+// (adviseHugePages): all of it but the tail after its last whole page is then faulted 2 MiB at a time. The block is
+// an ordinary unaligned request to the allocator, which recycles it like any other (tbbmalloc did not recycle
+// 2 MiB-aligned requests: fresh memory on every use). Nothing is rounded up: the untouched head and tail of the
+// block cost address space, not memory. Smaller requests are plain operator new. Stateless: instances are equal.
 template <class T>
 struct LargeArrayAllocator {
   using value_type = T;
@@ -31,21 +35,29 @@ struct LargeArrayAllocator {
   template <class U>
   LargeArrayAllocator(const LargeArrayAllocator<U>&) noexcept {}
   T* allocate(size_t n) {
-    if (n > size_t(-1) / sizeof(T)) throw std::bad_array_new_length();
+    if (n > (size_t(-1) - 2 * kHugePageBytes) / sizeof(T)) throw std::bad_array_new_length();
     const size_t bytes = n * sizeof(T);
     if (bytes < kHugePageBytes) return static_cast<T*>(::operator new(bytes, std::align_val_t(alignof(T))));
-    void* p = ::operator new(bytes, std::align_val_t(kHugePageBytes));
+    char* raw = static_cast<char*>(::operator new(bytes + kHugePageBytes + kHeader));
+    const uintptr_t a = (reinterpret_cast<uintptr_t>(raw) + kHeader + kHugePageBytes - 1) & ~uintptr_t(kHugePageBytes - 1);
+    char* p = reinterpret_cast<char*>(a);
+    std::memcpy(p - sizeof(char*), &raw, sizeof(char*));
     adviseHugePages(p, bytes);
-    return static_cast<T*>(p);
+    return reinterpret_cast<T*>(p);
   }
   void deallocate(T* p, size_t n) noexcept {
-    const size_t bytes = n * sizeof(T);
-    ::operator delete(p, bytes < kHugePageBytes ? std::align_val_t(alignof(T)) : std::align_val_t(kHugePageBytes));
+    if (n * sizeof(T) < kHugePageBytes) return ::operator delete(p, std::align_val_t(alignof(T)));
+    char* raw;
+    std::memcpy(&raw, reinterpret_cast<char*>(p) - sizeof(char*), sizeof(char*));
+    ::operator delete(raw);
   }
   template <class U>
   bool operator==(const LargeArrayAllocator<U>&) const noexcept {
     return true;
   }
+
+ private:
+  static constexpr size_t kHeader = 64;  // room for the block address before the aligned start
 };
 
 // An uninitialized array of n trivially copyable T from LargeArrayAllocator (every element is written before it

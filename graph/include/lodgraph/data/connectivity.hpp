@@ -54,7 +54,7 @@ class TriConnectivityBuilder {
     }
     return -1;
   }
-  std::vector<He> he_;
+  std::vector<He, LargeArrayAllocator<He>> he_;
   std::vector<int32_t> vHe_, fHe_;
 };
 
