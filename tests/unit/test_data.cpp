@@ -12,6 +12,8 @@
 #include <random>
 #include <sstream>
 
+#include <sys/mman.h>
+
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
 #include "render/render_core.hpp"
@@ -544,9 +546,9 @@ std::string vmFlagsAt(const void* a) {
 bool hasHugeAdvice(const void* a) { return vmFlagsAt(a).find(" hg") != std::string::npos; }
 }  // namespace
 
-// LargeArrayAllocator (lodgraph/memory.hpp): requests of 2 MiB or more are 2 MiB-aligned and their whole 2 MiB pages
-// advised for transparent huge pages (the kernel flags the mapping "hg" in smaps), the tail after the last whole
-// page and smaller requests are not; the attribute columns use it.
+// adviseHugePages / LargeArrayAllocator (lodgraph/memory.hpp): the whole 2 MiB pages inside the range are advised
+// for transparent huge pages (the kernel flags them "hg" in smaps), nothing around them; allocations of 2 MiB or more
+// start on a 2 MiB boundary and are advised; the attribute columns and their copies use the allocator.
 TEST(Data, LargeArraysAreHugePageAdvised) {
   EXPECT_FALSE(adviseHugePages(nullptr, 8 * kHugePageBytes));
   {
@@ -555,18 +557,29 @@ TEST(Data, LargeArraysAreHugePageAdvised) {
   }
   if (!std::filesystem::exists("/sys/kernel/mm/transparent_hugepage") || !std::filesystem::exists("/proc/self/smaps"))
     GTEST_SKIP() << "no /sys/kernel/mm/transparent_hugepage or /proc/self/smaps: huge page advice not testable here";
-  // 3.5 MiB: one whole 2 MiB page advised, the 1.5 MiB tail not.
-  const size_t n = kHugePageBytes + kHugePageBytes / 2 + kHugePageBytes / 4;
+  // On a fresh mapping (no earlier advice on it, unlike a block the allocator recycles), offsets in MiB from a 2 MiB
+  // boundary `base`: [1, 3.5) holds no whole 2 MiB page; [1, 10) holds the four of [2, 10), advised, nothing else.
+  const size_t M = kHugePageBytes / 2, span = 12 * M;
+  void* map = mmap(nullptr, span + kHugePageBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  ASSERT_NE(map, MAP_FAILED);
+  char* base = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(map) + kHugePageBytes - 1) & ~uintptr_t(kHugePageBytes - 1));
+  EXPECT_FALSE(adviseHugePages(base + M, 2 * M + M / 2));  // [1, 3.5) MiB: no whole page
+  EXPECT_FALSE(hasHugeAdvice(base + 2 * M));
+  EXPECT_TRUE(adviseHugePages(base + M, 9 * M));
+  EXPECT_FALSE(hasHugeAdvice(base + 2 * M - 1)) << vmFlagsAt(base + 2 * M - 1);
+  EXPECT_TRUE(hasHugeAdvice(base + 2 * M)) << vmFlagsAt(base + 2 * M);
+  EXPECT_TRUE(hasHugeAdvice(base + 10 * M - 1));
+  EXPECT_FALSE(hasHugeAdvice(base + 10 * M)) << vmFlagsAt(base + 10 * M);
+  munmap(map, span + kHugePageBytes);
+
+  // 3.5 MiB from the allocator: aligned, its first page advised, writable end to end.
+  const size_t n = 7 * M;
   LargeBuffer<uint8_t> buf(n);
   ASSERT_EQ(reinterpret_cast<uintptr_t>(buf.data()) % kHugePageBytes, 0u);
   EXPECT_TRUE(hasHugeAdvice(buf.data())) << vmFlagsAt(buf.data());
   EXPECT_TRUE(hasHugeAdvice(buf.data() + kHugePageBytes - 1));
-  EXPECT_FALSE(hasHugeAdvice(buf.data() + kHugePageBytes)) << vmFlagsAt(buf.data() + kHugePageBytes);
-  EXPECT_FALSE(hasHugeAdvice(buf.data() + n - 1));
-  std::memset(buf.data(), 1, n);  // writable end to end
+  std::memset(buf.data(), 1, n);
   EXPECT_EQ(buf.data()[n - 1], 1);
-  // Not aligned to 2 MiB (inside the advised buffer's tail): a range holding no whole 2 MiB page gets none.
-  EXPECT_FALSE(adviseHugePages(buf.data() + kHugePageBytes + 4096, kHugePageBytes - 8192));
 
   // A column of 2 MiB or more: aligned and advised; its copies too (same allocator).
   Mesh m;
@@ -575,5 +588,6 @@ TEST(Data, LargeArraysAreHugePageAdvised) {
   EXPECT_TRUE(hasHugeAdvice(m.sggx.data()));
   const Mesh copy = m;
   EXPECT_EQ(reinterpret_cast<uintptr_t>(copy.sggx.data()) % kHugePageBytes, 0u);
+  EXPECT_TRUE(hasHugeAdvice(copy.sggx.data()));
   EXPECT_TRUE(copy.sggx == m.sggx);
 }
