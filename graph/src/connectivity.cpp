@@ -12,8 +12,6 @@ using VH = TriMesh::VertexHandle;
 using FH = TriMesh::FaceHandle;
 using HH = TriMesh::HalfedgeHandle;
 
-static_assert(sizeof(int32_t) * 4 == 16, "He: four ints");
-
 TriConnectivityBuilder::TriConnectivityBuilder(size_t nv, size_t nf) : vHe_(nv, -1) {
   fHe_.reserve(nf);
   he_.reserve(2 * (nf + nv + 16));  // Euler bound on the edges

@@ -492,7 +492,7 @@ constexpr uint32_t kNone = 0xffffffffu;
 inline uint32_t nxt(uint32_t h) { return h % 3 == 2 ? h - 2 : h + 1; }
 inline uint32_t prv(uint32_t h) { return h % 3 == 0 ? h + 2 : h - 1; }
 
-class VertexFaces {
+class VertexCorners {  // per vertex: its corners 3f + k (see above)
  public:
   void init(const std::vector<uint32_t>& count) {
     const size_t n = count.size();
@@ -506,7 +506,7 @@ class VertexFaces {
   void prefetch(uint32_t v) const { __builtin_prefetch(&slot_[v]); }
   void prefetchList(uint32_t v) const { __builtin_prefetch(pool_.data() + slot_[v].off); }
   const uint32_t* data(uint32_t v) const { return pool_.data() + slot_[v].off; }
-  void add(uint32_t v, uint32_t f) {
+  void add(uint32_t v, uint32_t corner) {
     Slot& s = slot_[v];
     if (s.cnt == s.cap) {  // relocate to the end of the pool with twice the capacity
       const size_t o = pool_.size();
@@ -515,7 +515,7 @@ class VertexFaces {
       std::copy_n(pool_.begin() + s.off, s.cnt, pool_.begin() + o);
       s.off = uint32_t(o), s.cap *= 2;
     }
-    pool_[s.off + s.cnt++] = f;
+    pool_[s.off + s.cnt++] = corner;
   }
   void removeFace(uint32_t v, uint32_t f) {  // v's corner in face f (order-preserving)
     Slot& s = slot_[v];
@@ -1147,7 +1147,7 @@ class Simplifier {
   std::vector<int32_t> parentL_;
   std::vector<uint8_t> faceAliveL_;
   std::vector<uint32_t> opp_, edgeOf_, heOf_;
-  VertexFaces vf_;
+  VertexCorners vf_;
   std::vector<uint32_t> mark_, tmp_;
   uint32_t markStamp_ = 0;
   // Per-edge state, packed (one cache line per edge).

@@ -555,8 +555,21 @@ TEST(Data, LargeArraysAreHugePageAdvised) {
     LargeBuffer<uint8_t> small(kHugePageBytes - 1);  // below the threshold: plain operator new, no advice
     EXPECT_FALSE(adviseHugePages(small.data(), small.size()));
   }
-  if (!std::filesystem::exists("/sys/kernel/mm/transparent_hugepage") || !std::filesystem::exists("/proc/self/smaps"))
-    GTEST_SKIP() << "no /sys/kernel/mm/transparent_hugepage or /proc/self/smaps: huge page advice not testable here";
+#if defined(__linux__)
+  if (!std::filesystem::exists("/sys/kernel/mm/transparent_hugepage")) {
+    // A kernel without THP: the advice is refused (madvise EINVAL), reported as not given; memory stays usable.
+    LargeBuffer<uint8_t> buf(2 * kHugePageBytes);
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(buf.data()) % kHugePageBytes, 0u);
+    EXPECT_FALSE(adviseHugePages(buf.data(), buf.size()));
+    std::memset(buf.data(), 1, buf.size());
+    return;
+  }
+#else
+  LargeBuffer<uint8_t> other(2 * kHugePageBytes);  // elsewhere: aligned, never advised
+  EXPECT_EQ(reinterpret_cast<uintptr_t>(other.data()) % kHugePageBytes, 0u);
+  EXPECT_FALSE(adviseHugePages(other.data(), other.size()));
+  return;
+#endif
   // On a fresh mapping (no earlier advice on it, unlike a block the allocator recycles), offsets in MiB from a 2 MiB
   // boundary `base`: [1, 3.5) holds no whole 2 MiB page; [1, 10) holds the four of [2, 10), advised, nothing else.
   const size_t M = kHugePageBytes / 2, span = 12 * M;

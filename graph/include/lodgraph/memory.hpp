@@ -30,6 +30,7 @@ bool adviseHugePages(void* p, size_t bytes);
 // block cost address space, not memory. Smaller requests are plain operator new. Stateless: instances are equal.
 template <class T>
 struct LargeArrayAllocator {
+  static_assert(alignof(T) <= __STDCPP_DEFAULT_NEW_ALIGNMENT__, "plain operator new alignment");
   using value_type = T;
   LargeArrayAllocator() noexcept = default;
   template <class U>
@@ -37,7 +38,7 @@ struct LargeArrayAllocator {
   T* allocate(size_t n) {
     if (n > (size_t(-1) - 2 * kHugePageBytes) / sizeof(T)) throw std::bad_array_new_length();
     const size_t bytes = n * sizeof(T);
-    if (bytes < kHugePageBytes) return static_cast<T*>(::operator new(bytes, std::align_val_t(alignof(T))));
+    if (bytes < kHugePageBytes) return static_cast<T*>(::operator new(bytes));
     char* raw = static_cast<char*>(::operator new(bytes + kHugePageBytes + kHeader));
     const uintptr_t a = (reinterpret_cast<uintptr_t>(raw) + kHeader + kHugePageBytes - 1) & ~uintptr_t(kHugePageBytes - 1);
     char* p = reinterpret_cast<char*>(a);
@@ -46,7 +47,7 @@ struct LargeArrayAllocator {
     return reinterpret_cast<T*>(p);
   }
   void deallocate(T* p, size_t n) noexcept {
-    if (n * sizeof(T) < kHugePageBytes) return ::operator delete(p, std::align_val_t(alignof(T)));
+    if (n * sizeof(T) < kHugePageBytes) return ::operator delete(p);
     char* raw;
     std::memcpy(&raw, reinterpret_cast<char*>(p) - sizeof(char*), sizeof(char*));
     ::operator delete(raw);

@@ -43,6 +43,7 @@ class TriConnectivityBuilder {
   struct He {
     int32_t face, to, next, prev;
   };
+  static_assert(sizeof(He) == 16, "one OpenMesh halfedge record");
   bool boundaryVertex(int32_t v) const { return vHe_[v] < 0 || he_[vHe_[v]].face < 0; }
   // find_halfedge(a, b): clockwise around a from its halfedge (-1: none).
   int32_t find(int32_t a, int32_t b) const {
