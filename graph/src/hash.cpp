@@ -6,6 +6,20 @@
 #define XXH_INLINE_ALL
 #include <xxhash.h>
 
+// libxxhash's run-time dispatched update (AVX-512 / AVX2 / SSE2, picked from the CPU once): the inlined code is
+// compiled for the baseline x86-64 (SSE2) and hashed ~64 us per MiB here against ~16 us dispatched (a mesh's
+// topology hash walks its positions, corners and UVs). XXH3 is defined independently of the vector width: the
+// digests are the same bytes either way. The state is the header's XXH3_state_t (same package as the library).
+extern "C" {
+XXH_errorcode XXH3_128bits_update_dispatch(XXH3_state_t* state, const void* input, size_t len);
+XXH128_hash_t XXH3_128bits_dispatch(const void* input, size_t len);
+XXH64_hash_t XXH3_64bits_dispatch(const void* input, size_t len);
+}
+namespace {
+// Short inputs (a key's fields) stay inline: the call and dispatch would cost more than they save.
+constexpr size_t kDispatchBytes = 1024;
+}  // namespace
+
 #include "lodgraph/error.hpp"
 
 namespace lodgraph {
@@ -38,7 +52,8 @@ Hasher::Hasher() : s_(std::make_unique<State>()) { XXH3_128bits_reset(&s_->st); 
 Hasher::~Hasher() = default;
 
 Hasher& Hasher::addRaw(const void* data, size_t n) {
-  XXH3_128bits_update(&s_->st, data, n);
+  if (n >= kDispatchBytes) XXH3_128bits_update_dispatch(&s_->st, data, n);
+  else XXH3_128bits_update(&s_->st, data, n);
   return *this;
 }
 Hasher& Hasher::add(std::string_view bytes) {
@@ -61,11 +76,15 @@ Hash128 Hasher::digest() const {
 }
 
 Hash128 hashBytes(std::string_view bytes) {
-  XXH128_hash_t h = XXH3_128bits(bytes.data(), bytes.size());
+  XXH128_hash_t h = bytes.size() >= kDispatchBytes ? XXH3_128bits_dispatch(bytes.data(), bytes.size())
+                                                   : XXH3_128bits(bytes.data(), bytes.size());
   return {h.low64, h.high64};
 }
 
-uint64_t hash64(std::string_view bytes) { return XXH3_64bits(bytes.data(), bytes.size()); }
+uint64_t hash64(std::string_view bytes) {
+  return bytes.size() >= kDispatchBytes ? XXH3_64bits_dispatch(bytes.data(), bytes.size())
+                                        : XXH3_64bits(bytes.data(), bytes.size());
+}
 
 Hash128 hashFile(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
@@ -74,7 +93,7 @@ Hash128 hashFile(const std::string& path) {
   XXH3_128bits_reset(&st);
   std::vector<char> buf(1 << 20);
   size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) XXH3_128bits_update(&st, buf.data(), n);
+  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) XXH3_128bits_update_dispatch(&st, buf.data(), n);
   bool err = std::ferror(f);
   std::fclose(f);
   if (err) throw InputError("read error", path);

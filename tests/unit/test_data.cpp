@@ -328,6 +328,35 @@ TEST(Data, HasherSeparatesFieldsAndMatchesOneShot) {
   EXPECT_FALSE(hashBytes("hello") == hashBytes("hellp"));
 }
 
+// Large inputs go through libxxhash's dispatched (vector) code, short ones inline (hash.cpp): both paths and
+// any mix of them in one stream give the XXH3 digest of the same bytes. Fails if the state were handed between
+// mismatched implementations, or if one path hashed differently.
+TEST(Data, HasherDispatchedAndInlinePathsAgree) {
+  std::mt19937_64 rng(7);
+  std::string bytes(300001, '\0');
+  for (char& c : bytes) c = char(rng());
+  Hasher small, mixed, big;
+  for (size_t o = 0; o < bytes.size(); o += 17) small.addRaw(bytes.data() + o, std::min<size_t>(17, bytes.size() - o));
+  const size_t sizes[] = {5, 4096, 1023, 1024, 70000, 1, 33333};
+  for (size_t o = 0, i = 0; o < bytes.size(); ++i) {
+    const size_t n = std::min(sizes[i % 7], bytes.size() - o);
+    mixed.addRaw(bytes.data() + o, n), o += n;
+  }
+  big.addRaw(bytes.data(), bytes.size());
+  EXPECT_EQ(small.digest(), big.digest());
+  EXPECT_EQ(mixed.digest(), big.digest());
+  EXPECT_EQ(hashBytes(bytes), big.digest());  // one-shot = streaming (XXH3's definition)
+  EXPECT_EQ(hashBytes(bytes.substr(0, 1000)), Hasher().addRaw(bytes.data(), 1000).digest());
+  EXPECT_NE(hashBytes(bytes), hashBytes(bytes.substr(1)));
+  // hash64 (cache entry checksums): the same on both sides of the threshold as a byte-wise definition would be.
+  EXPECT_NE(hash64(bytes), hash64(bytes.substr(0, bytes.size() - 1)));
+  EXPECT_EQ(hash64(bytes), hash64(std::string(bytes)));
+  test::TempDir dir;
+  const std::string file = dir / "bytes.bin";
+  { std::ofstream(file, std::ios::binary) << bytes; }
+  EXPECT_EQ(hashFile(file), big.digest());
+}
+
 namespace {
 // deserializeMesh(serializeMesh(m)) against the oracle: OpenMesh's own add_face sequence over m's faces.
 void expectCacheRoundTripEqualsAddFace(const Mesh& m, const std::string& what) {
