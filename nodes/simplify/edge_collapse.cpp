@@ -1249,10 +1249,12 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     TriConnectivityBuilder b(size_t(nvo), nfo);
     FaceColumn<uint8_t>::Vector mac(nfo);
     FaceColumn<int32_t>::Vector src(nfo);
-    // Halfedge UVs, (0, 0) where no corner writes one (new edges' boundary halfedges): sized up front to the
-    // builder's reserve, 2 (F + V + 16) (exceeded when the Euler characteristic is below -16, e.g. genus > 9 or
-    // many holes: then doubled), cut to the built count.
-    std::vector<OpenMesh::Vec2f> uv(2 * (nfo + size_t(nvo) + 16), OpenMesh::Vec2f(0.f, 0.f));
+    // Halfedge UVs, (0, 0) where no corner writes one (boundary halfedges): sized up front to the builder's
+    // reserve, 2 (F + V + 16) (exceeded when the Euler characteristic is below -16, e.g. genus > 9 or many holes:
+    // then doubled), cut to the built count. Not filled first (Vec2f's default constructor leaves it as it is):
+    // every halfedge is written when its edge is made, the face's own with its corner's UV, the other one with
+    // (0, 0) (the boundary's value, overwritten if a later face takes that halfedge).
+    std::vector<OpenMesh::Vec2f> uv(2 * (nfo + size_t(nvo) + 16));
     const uint8_t* imac = in.macro.values().data();
     const int32_t* isrc = in.source.values().data();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
@@ -1264,6 +1266,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       if (!s.faceAlive_[F]) continue;
       const uint32_t* c = &s.gfv_[3 * F];
       int32_t he[3];
+      const int32_t made = int32_t(b.halfedgeCount());  // halfedges from here on are this face's new edges
       if (!b.addFace(newV[c[2]], newV[c[0]], newV[c[1]], he))
         throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
       fmap[F] = int32_t(f);
@@ -1273,6 +1276,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       if (b.halfedgeCount() > uv.size()) uv.resize(2 * b.halfedgeCount(), OpenMesh::Vec2f(0.f, 0.f));
       HH ih = iom.halfedge_handle(FH(int(F)));
       for (int k = 0; k < 3; ++k) {
+        if (he[k] >= made) uv[size_t(he[k] ^ 1)] = OpenMesh::Vec2f(0.f, 0.f);
         uv[size_t(he[k])] = itc[ih.idx()];
         ih = iom.next_halfedge_handle(ih);
         ocs[3 * f + k] = uint32_t(3 * F + k);
@@ -1280,11 +1284,12 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       ++f;
     }
     uv.resize(b.halfedgeCount());
+    // The kernel's per-halfedge UV property takes the array built above before writeTo resizes the kernel, which
+    // then finds it at its size (no fill of a vector thrown away); the macro / source columns likewise.
+    om.property(om.halfedge_texcoords2D_pph()).data_vector().swap(uv);
     b.writeTo(om);
-    // The kernel's per-halfedge UV property and the macro / source columns take the arrays built above.
-    std::vector<OpenMesh::Vec2f>& otc = om.property(om.halfedge_texcoords2D_pph()).data_vector();
-    if (uv.size() != otc.size()) throw ComputeError("Simplify: internal error, halfedge count");
-    otc.swap(uv);
+    if (om.property(om.halfedge_texcoords2D_pph()).data_vector().size() != om.n_halfedges())
+      throw ComputeError("Simplify: internal error, halfedge count");
     geo->macro.values().swap(mac);
     geo->source.values().swap(src);
     geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
