@@ -94,6 +94,11 @@ target_include_directories(lodgraph_nodes PUBLIC
 target_link_libraries(lodgraph_nodes
   PUBLIC lodgraph_graph
   PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH meshoptimizer::meshoptimizer)
+# The collapse loop and the connectivity builder at -O3 in optimised builds (RelWithDebInfo is -O2): measured
+# 6-7% less Simplify time (tests/bench/lodgraph_simplify_once, oak_medium and spot), the same output bytes
+# (BM_OutputHash): no fast-math, and without FMA in the baseline target no contraction either.
+set_source_files_properties(nodes/simplify/edge_collapse.cpp graph/src/connectivity.cpp
+  PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Release,RelWithDebInfo>:-O3>")
 # tinygltf (libtinygltf-dev) is used header-only: nodes/io/gltf_reader.cpp compiles its implementation.
 set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 
