@@ -1285,12 +1285,12 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     }
     uv.resize(b.halfedgeCount());
     // The kernel's per-halfedge UV property takes the array built above before writeTo resizes the kernel, which
-    // then finds it at its size (no fill of a vector thrown away); the macro / source columns likewise.
+    // then finds it at its size (no fill of a vector thrown away).
     om.property(om.halfedge_texcoords2D_pph()).data_vector().swap(uv);
     b.writeTo(om);
     if (om.property(om.halfedge_texcoords2D_pph()).data_vector().size() != om.n_halfedges())
       throw ComputeError("Simplify: internal error, halfedge count");
-    geo->macro.values().swap(mac);
+    geo->macro.values().swap(mac);  // the macro / source columns take the arrays built above
     geo->source.values().swap(src);
     geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
     OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
