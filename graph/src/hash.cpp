@@ -10,6 +10,7 @@
 // compiled for the baseline x86-64 (SSE2) and hashed ~64 us per MiB here against ~16 us dispatched (a mesh's
 // topology hash walks its positions, corners and UVs). XXH3 is defined independently of the vector width: the
 // digests are the same bytes either way. The state is the header's XXH3_state_t (same package as the library).
+// Declared here: xxh_x86dispatch.h's prototypes become static inline under XXH_INLINE_ALL (XXH_PUBLIC_API).
 extern "C" {
 XXH_errorcode XXH3_128bits_update_dispatch(XXH3_state_t* state, const void* input, size_t len);
 XXH128_hash_t XXH3_128bits_dispatch(const void* input, size_t len);
