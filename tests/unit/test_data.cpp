@@ -14,6 +14,9 @@
 
 #include <sys/mman.h>
 
+#define XXH_INLINE_ALL
+#include <xxhash.h>  // the oracle of Data.HasherDispatchedAndInlinePathsAgree
+
 #include "classify/MacroSurfaces.hpp"
 #include "io/ReadMesh.hpp"
 #include "render/render_core.hpp"
@@ -348,9 +351,11 @@ TEST(Data, HasherDispatchedAndInlinePathsAgree) {
   EXPECT_EQ(hashBytes(bytes), big.digest());  // one-shot = streaming (XXH3's definition)
   EXPECT_EQ(hashBytes(bytes.substr(0, 1000)), Hasher().addRaw(bytes.data(), 1000).digest());
   EXPECT_NE(hashBytes(bytes), hashBytes(bytes.substr(1)));
-  // hash64 (cache entry checksums): the same on both sides of the threshold as a byte-wise definition would be.
-  EXPECT_NE(hash64(bytes), hash64(bytes.substr(0, bytes.size() - 1)));
-  EXPECT_EQ(hash64(bytes), hash64(std::string(bytes)));
+  // Oracle: xxhash's inlined code compiled into this test (the baseline path, not the library's dispatch).
+  const XXH128_hash_t ref = XXH3_128bits(bytes.data(), bytes.size());
+  EXPECT_EQ(big.digest(), (Hash128{ref.low64, ref.high64}));
+  for (size_t n : {size_t(1000), size_t(1024), bytes.size()})  // hash64 (cache entry checksums), both sides of 1 KiB
+    EXPECT_EQ(hash64(std::string_view(bytes.data(), n)), XXH3_64bits(bytes.data(), n)) << n;
   test::TempDir dir;
   const std::string file = dir / "bytes.bin";
   { std::ofstream(file, std::ios::binary) << bytes; }
