@@ -1288,8 +1288,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     // then finds it at its size (no fill of a vector thrown away).
     om.property(om.halfedge_texcoords2D_pph()).data_vector().swap(uv);
     b.writeTo(om);
-    if (om.property(om.halfedge_texcoords2D_pph()).data_vector().size() != om.n_halfedges())
-      throw ComputeError("Simplify: internal error, halfedge count");
     geo->macro.values().swap(mac);  // the macro / source columns take the arrays built above
     geo->source.values().swap(src);
     geo->resizeAttributes();  // the default reflectance (macro and source are already sized)

@@ -2,12 +2,12 @@
 // Bulk construction of a TriMesh's connectivity: the exact result of a sequence of OpenMesh add_face calls,
 // computed on plain arrays and written into the kernel at once.
 //
-// PolyConnectivity::add_face for triangles (OpenMesh 9, a TriMesh without the prev-halfedge attribute, as
+// PolyConnectivity::add_face for triangles (OpenMesh 9, a TriMesh with DefaultTraits' prev-halfedge attribute, as
 // lodgraph's MeshTraits): the same halfedges, edges (new_edge order: halfedge 2e points to the second vertex),
 // next links, vertex halfedges (including adjust_outgoing_halfedge's clockwise search) and face halfedges as the
 // sequence of add_face calls, without OpenMesh's per-element property resizing and circulators (add_face was ~2 us
-// per face on a 280k-face mesh; this is a fraction of that). prev is kept as an array (OpenMesh walks the cycle;
-// the answer is the same). Used by deserializeMesh (every mesh loaded from the cache) and by the Simplifier's
+// per face on a 280k-face mesh; this is a fraction of that). prev is kept in each halfedge record, as the kernel
+// stores it. Used by deserializeMesh (every mesh loaded from the cache) and by the Simplifier's
 // output; checked against add_face byte for byte by tests/unit/test_data.cpp (ConnectivityBuilderEqualsAddFace)
 // and tests/unit/test_simplify.cpp (OutputConnectivityEqualsAddFace).
 #include <cstddef>
