@@ -2,6 +2,8 @@
 // arrays, see lodgraph/data/connectivity.hpp.
 #include "lodgraph/data/connectivity.hpp"
 
+#include <algorithm>
+#include <climits>
 #include <cstring>
 #include <type_traits>
 #include <utility>
@@ -137,6 +139,118 @@ bool kernelLayoutMatches() {
   return ok;
 }
 }  // namespace
+
+bool TriConnectivityBuilder::beginCopy(const TriMesh& src) {
+  if (!kernelLayoutMatches()) return false;
+  srcVertices_ = src.n_vertices(), srcEdges_ = src.n_edges(), srcFaces_ = src.n_faces();
+  srcHe_ = srcEdges_ ? reinterpret_cast<const He*>(&src.edge(TriMesh::EdgeHandle(0))) : nullptr;
+  srcVHe_ = srcVertices_ ? reinterpret_cast<const int32_t*>(&src.vertex(VH(0))) : nullptr;
+  srcFHe_ = srcFaces_ ? reinterpret_cast<const int32_t*>(&src.face(FH(0))) : nullptr;
+  srcUv_ = src.htexcoords2D();
+  runs_.clear();
+  return true;
+}
+
+bool TriConnectivityBuilder::copyRun(int32_t F, int32_t G) {
+  if (F < 0 || G <= F || size_t(G) > srcFaces_) return false;
+  // The src edges the run's faces created: their even halfedges, consecutive in a canonical src.
+  int32_t lo = INT32_MAX, hi = -1, count = 0;
+  for (int32_t g = F; g < G; ++g) {
+    int32_t h = srcFHe_[g];
+    for (int k = 0; k < 3; ++k, h = srcHe_[h].next)
+      if (!(h & 1)) lo = std::min(lo, h >> 1), hi = std::max(hi, h >> 1), ++count;
+  }
+  if (count == 0) lo = runs_.empty() ? 0 : runs_.back().E1, hi = lo - 1;  // empty, in order
+  if (hi - lo + 1 != count) return false;  // not one contiguous range: not canonical
+  if (!runs_.empty() && lo < runs_.back().E1 && count) return false;
+  const int32_t e = int32_t(he_.size() / 2), f = int32_t(fHe_.size());
+  runs_.push_back({F, G, f, lo, hi + 1, e});
+  he_.resize(he_.size() + 2 * size_t(count));  // filled by finishCopy
+  fHe_.resize(fHe_.size() + size_t(G - F));
+  return true;
+}
+
+int32_t TriConnectivityBuilder::mapHe(int32_t h) const {
+  if (h < 0) return -1;
+  const int32_t e = h >> 1;
+  auto it = std::upper_bound(runs_.begin(), runs_.end(), e, [](int32_t x, const Run& r) { return x < r.E1; });
+  if (it == runs_.end() || e < it->E0) return -1;
+  return 2 * (it->e + e - it->E0) + (h & 1);
+}
+
+bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t* faceMap, const uint8_t* rebuilt,
+                                        OpenMesh::Vec2f* uv) {
+  bool ok = true;
+  for (const Run& r : runs_) {
+    // Within the run every reference is shifted by the run's offsets; a reference outside it (the component has
+    // faces in other runs) is looked up.
+    const int32_t h0 = 2 * r.E0, h1 = 2 * r.E1, dh = 2 * (r.e - r.E0), df = r.f - r.F;
+    for (int32_t h = h0; h < h1; ++h) {
+      const He& s = srcHe_[h];
+      He& o = he_[size_t(h + dh)];
+      o.face = s.face < 0 ? -1 : s.face >= r.F && s.face < r.G ? s.face + df : faceMap[s.face];
+      o.to = vertexMap[s.to];
+      o.next = s.next >= h0 && s.next < h1 ? s.next + dh : mapHe(s.next);
+      o.prev = s.prev >= h0 && s.prev < h1 ? s.prev + dh : mapHe(s.prev);
+      uv[h + dh] = s.face < 0 ? OpenMesh::Vec2f(0.f, 0.f) : srcUv_[h];
+      ok &= (o.to | o.next | o.prev) >= 0 && (s.face < 0 || o.face >= 0);
+    }
+    for (int32_t g = r.F; g < r.G; ++g) {
+      const int32_t h = srcFHe_[g];
+      ok &= (fHe_[size_t(g + df)] = h >= h0 && h < h1 ? h + dh : mapHe(h)) >= 0;
+    }
+  }
+  if (!ok) return false;
+  const Run* last = nullptr;  // vertices mostly follow their run's order: try the last one first
+  for (size_t v = 0; v < srcVertices_; ++v) {
+    if (rebuilt[v] || vertexMap[v] < 0) continue;
+    const int32_t h = srcVHe_[v];
+    if (h < 0) continue;  // isolated
+    int32_t o;
+    if (last && h >= 2 * last->E0 && h < 2 * last->E1) {
+      o = h + 2 * (last->e - last->E0);
+    } else {
+      const int32_t e = h >> 1;
+      auto it = std::upper_bound(runs_.begin(), runs_.end(), e, [](int32_t x, const Run& r) { return x < r.E1; });
+      if (it == runs_.end() || e < it->E0) return false;
+      last = &*it, o = h + 2 * (it->e - it->E0);
+    }
+    vHe_[size_t(vertexMap[v])] = o;
+  }
+  return true;
+}
+
+bool TriConnectivityBuilder::markConnected(const TriMesh& om, uint8_t* mark, size_t limit) {
+  if (!kernelLayoutMatches()) return false;
+  const size_t nv = om.n_vertices();
+  if (!nv || !om.n_edges()) return true;
+  const He* he = reinterpret_cast<const He*>(&om.edge(TriMesh::EdgeHandle(0)));
+  const int32_t* vhe = reinterpret_cast<const int32_t*>(&om.vertex(VH(0)));
+  // 1: a seed not walked yet; 2: walked or queued (so each vertex is walked once); set to 1 at the end.
+  std::vector<int32_t> stack;
+  size_t marked = 0;
+  for (size_t v0 = 0; v0 < nv; ++v0) {
+    if (mark[v0] != 1) continue;
+    mark[v0] = 2, stack.push_back(int32_t(v0));
+    if (++marked > limit) return false;
+    while (!stack.empty()) {
+      const int32_t start = vhe[stack.back()];
+      stack.pop_back();
+      if (start < 0) continue;
+      int32_t h = start;
+      do {
+        const int32_t w = he[h].to;
+        if (mark[w] != 2) {
+          if (++marked > limit) return false;
+          mark[w] = 2, stack.push_back(w);
+        }
+        h = he[h ^ 1].next;  // clockwise: the next outgoing halfedge
+      } while (h != start);
+    }
+  }
+  for (size_t v = 0; v < nv; ++v) mark[v] = mark[v] != 0;
+  return true;
+}
 
 void TriConnectivityBuilder::writeTo(TriMesh& om) const {
   om.resize(vHe_.size(), he_.size() / 2, fHe_.size());

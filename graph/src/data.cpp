@@ -37,7 +37,13 @@ TriMesh& Mesh::editOm() {
   // Unique now: no other Mesh reads this topology (or its memo), so no lock (editing a Mesh while another
   // thread reads that same Mesh is a data race anyway).
   topo_->hashed = false;
+  topo_->canonical = false;
   return topo_->om;
+}
+
+void Mesh::unshareTopology() {
+  if (topo_.use_count() > 1) topo_ = std::make_shared<detail::MeshTopology>(*topo_);  // keeps `canonical`
+  topo_->hashed = false;
 }
 
 TopologyHasher::TopologyHasher(size_t vertexCount, const OpenMesh::Vec3d* positions, size_t faceCount) {
@@ -100,8 +106,18 @@ void Mesh::memoizeTopologyHashes(const TopologyHashes& h) const {
 }
 
 TriMesh::FaceHandle Mesh::addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHandle b, TriMesh::VertexHandle c) {
-  auto f = editOm().add_face(a, b, c);
-  if (f.is_valid()) resizeAttributes();
+  // add_face(c, a, b), the face's halfedge then the one pointing to a (its corners from it: a, b, c): the call
+  // TriConnectivityBuilder and deserializeMesh make for these corners, so a mesh built by addTriangle alone has
+  // the records its cache round trip has (canonical, see connectivityIsCanonical) and add_face's own
+  // add_face(a, b, c) would number its edges in another order.
+  TriMesh& om = editOm();
+  auto f = om.add_face(c, a, b);
+  if (f.is_valid()) {
+    TriMesh::HalfedgeHandle h = om.halfedge_handle(f);
+    while (om.to_vertex_handle(h) != a) h = om.next_halfedge_handle(h);
+    om.set_halfedge_handle(f, h);
+    resizeAttributes();
+  }
   return f;
 }
 
@@ -340,6 +356,7 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   }
   m->topo_->hashes = th.digest();
   m->topo_->hashed = true;
+  m->markConnectivityCanonical();  // the builder's sequence of add_face calls over the faces in order
   return m;
 }
 

@@ -237,6 +237,8 @@ Mesh buildMesh(const MeshSoup& soup, const BuildOptions& opt, BuildStats& st, In
   }
   st.facesOut = m.om().n_faces();
   st.verticesOut = m.om().n_vertices();
+  // Built by addTriangle alone, faces in order (a refused add_face changes nothing): canonical.
+  m.markConnectivityCanonical();
   return m;
 }
 

@@ -603,6 +603,7 @@ class Simplifier {
   std::vector<uint8_t> faceAlive_;
   std::vector<uint32_t> gfv_;  // input face corner 3F+k -> input vertex
   Vec3 outPos(uint32_t v) const { return vLocal_[v] != kNone ? P_[vLocal_[v]] : Vec3(iom_.points()[v]); }
+  size_t activeFaces() const { return gF_.size(); }  // F1 (see init)
 
  private:
   const Vec3& P(uint32_t v) const { return P_[v]; }
@@ -1245,26 +1246,65 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   // on plain arrays and written into the kernel in bulk (add_face itself was ~2 us per collapse on oak_film). The
   // per-face and per-corner data are written in the same pass over the faces, through plain arrays: output corner k
   // of face f is input corner k of F (its halfedge he[k] from addFace), so its UV is that input corner's.
-  {
+  // If the input's connectivity is canonical (Mesh::connectivityIsCanonical: as read, loaded from the cache or
+  // made by a Simplify), the components no collapse touched (most of a tree: leaves, untouched twigs) are copied
+  // from it in runs of consecutive faces, shifted (TriConnectivityBuilder::copyRun): the same records as their
+  // add_face calls, at a fraction of the cost. touched[v]: v is connected to a collapsed vertex, from a walk of the
+  // touched components (a third of the cost of rebuilding them: 0.09 of 0.28 ms on spot, all touched), not tried
+  // when the collapse loop's region F1 holds more than half the faces (as on a closed mesh), given up past two
+  // thirds of the vertices. The output is the same bytes either way (tests/unit/test_simplify.cpp).
+  std::vector<uint8_t> touched;
+  bool copy = in.connectivityIsCanonical() && (2 * s.activeFaces() <= nf || opt.alwaysCopyUntouched);
+  if (copy) {
+    touched.resize(nv);
+    for (size_t v = 0; v < nv; ++v) touched[v] = s.parent[v] >= 0;
+    copy = TriConnectivityBuilder::markConnected(iom, touched.data(), opt.alwaysCopyUntouched ? nv : 2 * nv / 3);
+  }
+  auto build = [&](bool copyUntouched) {
     TriConnectivityBuilder b(size_t(nvo), nfo);
+    if (copyUntouched && !b.beginCopy(iom)) return false;
     FaceColumn<uint8_t>::Vector mac(nfo);
     FaceColumn<int32_t>::Vector src(nfo);
     // Halfedge UVs, (0, 0) where no corner writes one (boundary halfedges): sized up front to the builder's
     // reserve, 2 (F + V + 16) (exceeded when the Euler characteristic is below -16, e.g. genus > 9 or many holes:
     // then doubled), cut to the built count. Not filled first (Vec2f's default constructor leaves it as it is):
     // every halfedge is written when its edge is made, the face's own with its corner's UV, the other one with
-    // (0, 0) (the boundary's value, overwritten if a later face takes that halfedge).
+    // (0, 0) (the boundary's value, overwritten if a later face takes that halfedge); copied runs' halfedges by
+    // finishCopy.
     std::vector<OpenMesh::Vec2f> uv(2 * (nfo + size_t(nvo) + 16));
     const uint8_t* imac = in.macro.values().data();
     const int32_t* isrc = in.source.values().data();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
+    const uint8_t* alive = s.faceAlive_.data();
     int32_t* fmap = rec->faceMap.data();
     uint32_t* ofs = rec->outFaceSource.data();
     uint32_t* ocs = rec->outCornerSource.data();
-    size_t f = 0;
+    size_t f = 0, copied = 0;
     for (size_t F = 0; F < nf; ++F) {
-      if (!s.faceAlive_[F]) continue;
+      if (!alive[F]) continue;
       const uint32_t* c = &s.gfv_[3 * F];
+      if (copyUntouched && !touched[c[0]]) {
+        // A run of faces of untouched components (alive, unchanged): copied. A component is touched as a whole
+        // (else the walk missed part of one: rebuild without copying).
+        size_t G = F;
+        for (; G < nf && alive[G]; ++G) {
+          const uint32_t* cg = &s.gfv_[3 * G];
+          if (touched[cg[0]]) break;
+          if (touched[cg[1]] || touched[cg[2]]) return false;
+        }
+        if (!b.copyRun(int32_t(F), int32_t(G))) return false;
+        if (b.halfedgeCount() > uv.size()) uv.resize(std::max(2 * uv.size(), b.halfedgeCount()));
+        for (size_t g = F; g < G; ++g, ++f) {
+          fmap[g] = int32_t(f), ofs[f] = uint32_t(g);
+          ocs[3 * f] = uint32_t(3 * g), ocs[3 * f + 1] = uint32_t(3 * g + 1), ocs[3 * f + 2] = uint32_t(3 * g + 2);
+        }
+        std::copy(imac + F, imac + G, mac.data() + (f - (G - F)));
+        std::copy(isrc + F, isrc + G, src.data() + (f - (G - F)));
+        copied += G - F;
+        F = G - 1;
+        continue;
+      }
+      if (copyUntouched && (!touched[c[1]] || !touched[c[2]])) return false;
       int32_t he[3];
       const int32_t made = int32_t(b.halfedgeCount());  // halfedges from here on are this face's new edges
       if (!b.addFace(newV[c[2]], newV[c[0]], newV[c[1]], he))
@@ -1283,6 +1323,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       }
       ++f;
     }
+    if (copyUntouched && !b.finishCopy(rec->vertexMap.data(), fmap, touched.data(), uv.data())) return false;
+    st.copiedFaces = copied;
     uv.resize(b.halfedgeCount());
     // The kernel's per-halfedge UV property takes the array built above before writeTo resizes the kernel, which
     // then finds it at its size (no fill of a vector thrown away).
@@ -1290,11 +1332,14 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     b.writeTo(om);
     geo->macro.values().swap(mac);  // the macro / source columns take the arrays built above
     geo->source.values().swap(src);
-    geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
-    OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
-    for (size_t v = 0; v < nv; ++v)
-      if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
-  }
+    return true;
+  };
+  if (!build(copy)) build(false);
+  geo->markConnectivityCanonical();
+  geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
+  OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
+  for (size_t v = 0; v < nv; ++v)
+    if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();
   rec->geometry = std::move(geo);
@@ -1389,7 +1434,8 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
   if (ownUVs) {
     const TriMesh& iom = attributed.om();
     const OpenMesh::Vec2f* itc = iom.htexcoords2D();
-    TriMesh& om = out->editOm();  // copies the shared topology
+    const bool canonical = out->connectivityIsCanonical();
+    TriMesh& om = out->editOm();  // copies the shared topology (the UVs change, the connectivity does not)
     OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
     for (size_t f = 0; f < nfo; ++f) {
       HH oh = om.halfedge_handle(FH(int(f)));
@@ -1401,6 +1447,7 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
         oh = om.next_halfedge_handle(oh);
       }
     }
+    if (canonical) out->markConnectivityCanonical();
   }
   return out;
 }

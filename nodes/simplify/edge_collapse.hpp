@@ -115,6 +115,9 @@ struct Options {
   // (O(edges) per pop: small meshes only). The (cost, edge id) order is a strict total order, so the result must be
   // the very same bytes: an independent check of the heap.
   bool linearQueue = false;
+  // Testing aid: copy the untouched components of a canonical input (see simplifyMacroSurfaces) even where the
+  // cost heuristic would rebuild them (a closed mesh, most of a mesh touched). Same output either way.
+  bool alwaysCopyUntouched = false;
 };
 
 // Number of filtered channels per face: albedo RGB, specular RGB, coverage, SGGX (6).
@@ -146,6 +149,9 @@ struct Stats {
   size_t rejectedLength = 0, rejectedLink = 0, rejectedFlip = 0, rejectedError = 0;
   size_t heapPops = 0;
   size_t evaluations = 0;  // placement + cost evaluations (diagnostic; not in toJson)
+  // Output faces whose connectivity was copied from the input's (untouched components of a canonical input, see
+  // simplifyMacroSurfaces; diagnostic, not in toJson: the output is the same either way).
+  size_t copiedFaces = 0;
   // Wall-clock seconds of the loop's set-up (active region, quadrics, first evaluation of every edge, heapify)
   // and of the collapse loop itself (diagnostic for benchmarks; not deterministic, not in toJson).
   double setupSeconds = 0, loopSeconds = 0;

@@ -110,12 +110,13 @@ const Case* getCase(int which, bool classified, double rel, benchmark::State& st
   return (cache[key] = std::move(c)).get();
 }
 
-// A copy of `m` whose topology is its own and has no memoized hashes (as a mesh freshly read or built by a
-// stage that edits geometry): a replay over it pays the full input check (the topology hash walk), a
-// simplification its hashing (the Simplifier hashes an unhashed input in its corner pass and memoizes the result).
+// A copy of `m` whose topology is its own and has no memoized hashes (as a mesh freshly read): a replay over it
+// pays the full input check (the topology hash walk), a simplification its hashing (the Simplifier hashes an
+// unhashed input in its corner pass and memoizes the result). The copy keeps the canonical-connectivity flag, as
+// a mesh freshly read has it.
 Mesh unhashedCopy(const Mesh& m) {
   Mesh c(m);
-  c.editOm();  // copies the shared topology; the copy's hashes are computed on first use
+  c.unshareTopology();  // copies the shared topology; the copy's hashes are computed on first use
   return c;
 }
 

@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
     double setup = 1e30, loop = 1e30, rest = 1e30, replay = 1e30;
     for (int i = 0, n = std::atoi(argv[4]); i < n; ++i) {
       Mesh in = m;
-      in.editOm();  // a topology of its own without memoized hashes (as BM_Simplify): the node's cold case
+      in.unshareTopology();  // a topology of its own without memoized hashes (as BM_Simplify): the node's cold case
       const auto t0 = std::chrono::steady_clock::now();
       auto rec = S::simplifyMacroSurfaces(in, o, intr, &st);
       const auto t1 = std::chrono::steady_clock::now();
@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   } else {
     S::simplifyMacroSurfaces(m, o, intr, &st);
   }
-  std::printf("faces %zu collapses %zu pops %zu evaluations %zu\n", st.inputFaces, st.collapses, st.heapPops, st.evaluations);
+  std::printf("faces %zu collapses %zu pops %zu evaluations %zu copied faces %zu\n", st.inputFaces, st.collapses, st.heapPops, st.evaluations, st.copiedFaces);
   std::printf("rejected: length %zu link %zu flip %zu error %zu; free vertices %zu locked %zu\n", st.rejectedLength, st.rejectedLink, st.rejectedFlip, st.rejectedError, st.freeVertices, st.lockedVertices);
   return 0;
 }

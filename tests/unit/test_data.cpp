@@ -413,6 +413,76 @@ TEST(Data, ConnectivityBuilderEqualsAddFace) {
   }
 }
 
+// The canonical-connectivity flag (Mesh::connectivityIsCanonical) is a claim the producers make and every edit
+// drops: set by ReadMesh and deserializeMesh, whose meshes are what add_face's sequence over their faces gives
+// (checked here against OpenMesh itself); shared with the topology by a copy; kept by unshareTopology (a copy,
+// no edit); cleared by editOm, even an edit of UVs only (the flag does not know what changed); never set by a
+// plain build through the TriMesh API.
+TEST(Data, CanonicalConnectivityFlag) {
+  LODGRAPH_REQUIRE_SHARED("assets/spider");
+  Interrupter intr;
+  const Mesh read = readMeshFile(lodgraph::test::assetPath("spider/spider.obj"), io::BuildOptions{}, intr).mesh;
+  EXPECT_TRUE(read.connectivityIsCanonical());
+  EXPECT_TRUE(lodgraph::test::sameConnectivity(read.om(), lodgraph::test::addFaceReference(read.om())));
+  const std::string bytes = lodgraph::test::meshBytes(read);
+  ByteReader r(bytes);
+  const auto loaded = deserializeMesh(r);
+  EXPECT_TRUE(loaded->connectivityIsCanonical());
+  EXPECT_TRUE(lodgraph::test::sameConnectivity(loaded->om(), read.om()));  // the round trip: the very records
+  Mesh copy(read);
+  EXPECT_TRUE(copy.sharesTopologyWith(read) && copy.connectivityIsCanonical());
+  copy.unshareTopology();
+  EXPECT_FALSE(copy.sharesTopologyWith(read));
+  EXPECT_TRUE(copy.connectivityIsCanonical());
+  copy.editOm().set_texcoord2D(TriMesh::HalfedgeHandle(0), {0.5f, 0.5f});
+  EXPECT_FALSE(copy.connectivityIsCanonical());
+  EXPECT_TRUE(read.connectivityIsCanonical());  // the shared original is not affected
+  Mesh api;
+  auto v0 = api.editOm().add_vertex({0, 0, 0}), v1 = api.editOm().add_vertex({1, 0, 0}), v2 = api.editOm().add_vertex({0, 1, 0});
+  api.editOm().add_face(v0, v1, v2);
+  EXPECT_FALSE(api.connectivityIsCanonical());
+}
+
+// markConnected marks exactly the vertex-connected components of the seeds (oracle: union-find over the face
+// corners) on an asset with many components (the bush's leaves), non-manifold vertices split by the reader and
+// isolated vertices; refuses past its limit.
+TEST(Data, MarkConnectedMarksComponents) {
+  LODGRAPH_REQUIRE_SHARED("assets/bush_1");
+  Interrupter intr;
+  const Mesh m = readMeshFile(lodgraph::test::assetPath("bush_1/bush_1.obj"), io::BuildOptions{}, intr).mesh;
+  const TriMesh& om = m.om();
+  const size_t nv = om.n_vertices();
+  std::vector<int> par(nv);
+  for (size_t i = 0; i < nv; ++i) par[i] = int(i);
+  auto find = [&](int x) {
+    while (par[size_t(x)] != x) x = par[size_t(x)] = par[size_t(par[size_t(x)])];
+    return x;
+  };
+  for (auto f : om.faces()) {
+    int a = -1;
+    for (auto v : om.fv_range(f)) {
+      const int rt = find(v.idx());
+      if (a < 0) a = rt;
+      else par[size_t(rt)] = find(a);
+    }
+  }
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 4; ++trial) {
+    std::vector<uint8_t> mark(nv, 0), want(nv, 0);
+    std::uniform_int_distribution<size_t> pick(0, nv - 1);
+    for (int k = 0; k < 3 + 20 * trial; ++k) mark[pick(rng)] = 1;
+    for (size_t v = 0; v < nv; ++v)
+      if (mark[v]) want[size_t(find(int(v)))] = 1;
+    size_t n = 0;
+    for (size_t v = 0; v < nv; ++v) n += (want[v] = want[size_t(find(int(v)))]);
+    std::vector<uint8_t> limited = mark;
+    ASSERT_TRUE(TriConnectivityBuilder::markConnected(om, mark.data(), nv));
+    EXPECT_TRUE(mark == want) << "trial " << trial;
+    EXPECT_LT(n, nv / 2);  // a few components, not the whole bush
+    EXPECT_FALSE(TriConnectivityBuilder::markConnected(om, limited.data(), n - 1));
+  }
+}
+
 // The builder refuses exactly what add_face refuses (with the preconditions deserializeMesh always checked first:
 // distinct vertices, each isolated or on the boundary, no directed edge already used), and what it accepts
 // gives the same connectivity: random face sequences on a few vertices hit every refusal and re-linking path.

@@ -13,6 +13,7 @@
 #include "lodgraph/data/mesh.hpp"
 #include "lodgraph/data/table.hpp"
 #include "lodgraph/node.hpp"
+#include "io/ReadMesh.hpp"
 #include "simplify/edge_collapse.hpp"
 #include "icosphere.hpp"
 #include "mesh_support.hpp"
@@ -1240,6 +1241,9 @@ TEST(Simplify, ReplaySharesRecordTopologyUnlessUVsDiffer) {
   }();
   const auto edited = S::replayPrefilter(*rec, uvEdit, intr);
   EXPECT_FALSE(edited->sharesTopologyWith(*rec->geometry));
+  // Its own topology for the UVs, the connectivity the record's: still canonical, as the record's is.
+  EXPECT_TRUE(rec->geometry->connectivityIsCanonical());
+  EXPECT_TRUE(edited->connectivityIsCanonical());
   ASSERT_EQ(edited->faceCount(), out->faceCount());
   EXPECT_EQ(edited->albedo, out->albedo);
   EXPECT_EQ(edited->sggx, out->sggx);
@@ -1471,5 +1475,156 @@ TEST(Simplify, IndependentOfInputEdgeNumbering) {
       EXPECT_TRUE(recordBytes(*a) == recordBytes(*b)) << "variant " << variant << " placement " << int(pl);
       EXPECT_TRUE(meshBytes(*S::replayPrefilter(*a, m, intr)) == meshBytes(*S::replayPrefilter(*b, *loaded, intr)));
     }
+  }
+}
+
+namespace {
+// Faces of `in` in connected components (through shared vertices) none of whose faces the record removed: the
+// faces the Simplifier may copy from a canonical input. Union-find over the input faces' corners.
+size_t facesInUntouchedComponents(const TriMesh& in, const CollapseRecord& rec) {
+  std::vector<int> par(in.n_vertices());
+  for (size_t i = 0; i < par.size(); ++i) par[i] = int(i);
+  auto find = [&](int x) {
+    while (par[size_t(x)] != x) x = par[size_t(x)] = par[size_t(par[size_t(x)])];
+    return x;
+  };
+  for (auto f : in.faces()) {
+    int a = -1;
+    for (auto v : in.fv_range(f)) {
+      const int r = find(v.idx());
+      if (a < 0) a = r;
+      else par[size_t(r)] = find(a);
+    }
+  }
+  std::vector<char> touched(par.size(), 0);
+  for (auto f : in.faces())
+    if (rec.faceMap[size_t(f.idx())] < 0) touched[size_t(find(in.fv_range(f).begin()->idx()))] = 1;
+  size_t n = 0;
+  for (auto f : in.faces()) n += !touched[size_t(find(in.fv_range(f).begin()->idx()))];
+  return n;
+}
+
+// Simplify on a canonical input (copying its untouched components where its heuristic says so, and with the copy
+// forced: exactly the faces of the untouched components copied) against the same input without the flag
+// (everything rebuilt by add_face's sequence): the same record, the same output bytes and the same
+// connectivity record for record (meshBytes holds the corners; sameConnectivity also the edge and halfedge
+// numbering, next/prev links and vertex halfedges that the next level's edge ids depend on). The copy is taken
+// for exactly the faces in components no collapse touched; the output is canonical (marked, and equal to
+// add_face's sequence over its own faces).
+void expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::string& what, size_t* copiedOut = nullptr) {
+  ASSERT_TRUE(canonical.connectivityIsCanonical()) << what;
+  Mesh plain(canonical);
+  plain.editOm();
+  ASSERT_FALSE(plain.connectivityIsCanonical()) << what;
+  for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
+    Interrupter intr;
+    S::Options o;
+    o.resolution = r;
+    o.placement = pl;
+    S::Stats sa, sb, sc;
+    auto a = S::simplifyMacroSurfaces(canonical, o, intr, &sa);
+    auto b = S::simplifyMacroSurfaces(plain, o, intr, &sb);
+    o.alwaysCopyUntouched = true;
+    auto c = S::simplifyMacroSurfaces(canonical, o, intr, &sc);
+    const std::string label = what + (pl == S::Placement::Qem ? " qem" : " volume");
+    EXPECT_GT(sa.collapses, 0u) << label;
+    EXPECT_EQ(sb.copiedFaces, 0u) << label;
+    // All of them, or none where the Simplifier does not try (its loop region is most of the mesh); forced: all.
+    const size_t untouched = facesInUntouchedComponents(canonical.om(), *a);
+    EXPECT_TRUE(sa.copiedFaces == untouched || sa.copiedFaces == 0) << label << ": " << sa.copiedFaces << " of " << untouched;
+    EXPECT_EQ(sc.copiedFaces, untouched) << label;
+    for (const auto* x : {&a, &c}) {
+      EXPECT_TRUE(recordBytes(**x) == recordBytes(*b)) << label;
+      EXPECT_TRUE(lodgraph::test::sameConnectivity((*x)->geometry->om(), b->geometry->om())) << label;
+      EXPECT_TRUE(lodgraph::test::meshBytes(*(*x)->geometry) == lodgraph::test::meshBytes(*b->geometry)) << label;
+    }
+    EXPECT_TRUE(a->geometry->connectivityIsCanonical() && b->geometry->connectivityIsCanonical()) << label;
+    EXPECT_TRUE(lodgraph::test::sameConnectivity(a->geometry->om(), lodgraph::test::addFaceReference(a->geometry->om())))
+        << label;
+    if (copiedOut && pl == S::Placement::Volume) *copiedOut = sc.copiedFaces;
+  }
+}
+}  // namespace
+
+// Components interleaved in face order (round robin over their face lists): two collapsible grids (one with a
+// hole), leaf-like quads (every vertex on the boundary: locked), a sub-resolution patch (locked), a bowtie (two
+// fans on one vertex) and a hanging triangle, an isolated vertex. The mesh loaded from the cache is canonical
+// (deserializeMesh marks it); the copy of the untouched components gives what the full rebuild gives, over two
+// levels (the first level's output, canonical, as the next input).
+TEST(Simplify, CopiesUntouchedComponentsOfCanonicalInput) {
+  std::vector<Vec3> pts;
+  std::vector<std::vector<std::array<int, 3>>> comps;
+  auto grid = [&](int n, Vec3 o, double size, bool hole) {
+    const int base = int(pts.size());
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i)
+        pts.push_back(o + Vec3(size * i / n, size * j / n, 0.03 * size * std::sin(3.0 * i / n + 2.0 * j / n)));
+    auto tris = hole ? lodgraph::test::gridTrianglesWithHoles(n, n / 2, n / 2, 3, -1, -1)
+                     : lodgraph::test::gridTrianglesWithHoles(n, -100, -100, 0, -1, -1);
+    for (auto& t : tris)
+      for (int& c : t) c += base;
+    comps.push_back(tris);
+  };
+  grid(16, Vec3(0, 0, 0), 1.0, true);
+  for (int q = 0; q < 400; ++q) grid(1, Vec3(2.0 + 0.3 * (q % 20), 0.3 * (q / 20), 0.1 * (q % 7)), 0.2, false);  // leaves
+  grid(6, Vec3(0, 2, 0), 0.6, false);  // made sub-resolution below
+  const size_t subComp = comps.size() - 1;
+  {
+    const int b = int(pts.size());  // bowtie: two triangles sharing vertex b, then one hanging off the first
+    for (Vec3 p : {Vec3(5, 5, 0), Vec3(5.2, 5, 0), Vec3(5, 5.2, 0), Vec3(4.8, 5, 0), Vec3(5, 4.8, 0), Vec3(5.3, 5.2, 0)})
+      pts.push_back(p);
+    comps.push_back({{b, b + 1, b + 2}, {b, b + 3, b + 4}, {b + 1, b + 5, b + 2}});
+  }
+  pts.emplace_back(9, 9, 9);  // isolated
+  grid(12, Vec3(0, -2, 0.5), 0.8, false);
+  std::vector<std::array<int, 3>> tris;
+  std::vector<size_t> compOf;
+  for (size_t k = 0, left = 1; left;) {  // round robin
+    left = 0;
+    for (size_t c = 0; c < comps.size(); ++c)
+      if (k < comps[c].size()) tris.push_back(comps[c][k]), compOf.push_back(c), ++left;
+    ++k;
+  }
+  Mesh m = buildMesh(pts, tris);
+  ASSERT_EQ(m.faceCount(), tris.size());
+  for (size_t f = 0; f < tris.size(); ++f) m.macro[f] = compOf[f] == subComp ? 0 : 1;
+  {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    for (auto h : m.om().halfedges())
+      if (m.om().face_handle(h).is_valid()) m.editOm().set_texcoord2D(h, OpenMesh::Vec2f(u(rng), u(rng)));
+  }
+  const std::string bytes = lodgraph::test::meshBytes(m);
+  ByteReader rd(bytes);
+  auto loaded = deserializeMesh(rd);
+  EXPECT_TRUE(lodgraph::test::sameConnectivity(loaded->om(), lodgraph::test::addFaceReference(loaded->om())));
+  size_t copied = 0;
+  expectCopyEqualsRebuild(*loaded, 0.2, "components", &copied);
+  EXPECT_GT(copied, 800u + 6 * 6 * 2 + 3 - 1);  // at least the leaves, the sub-resolution patch and the bowtie
+  EXPECT_LT(copied, loaded->faceCount());
+  auto level1 = run(*loaded, 0.2);
+  expectCopyEqualsRebuild(*level1.rec->geometry, 0.4, "components, level 2", &copied);
+  EXPECT_GT(copied, 800u);
+}
+
+// The shared assets as read (the reader's sequential add_face: canonical, checked against add_face's sequence)
+// and their first simplified level: copy == rebuild, every face macro, r = 3% and 6% of the diagonal.
+TEST(Simplify, CopiesUntouchedComponentsOfAssets) {
+  LODGRAPH_REQUIRE_SHARED("assets");
+  for (const char* a : {"oak_medium/oak_medium.obj", "bush_1/bush_1.obj", "trellis/trellis.obj", "spider/spider.obj",
+                        "stanford_bunny/stanford-bunny.obj"}) {
+    Interrupter intr;
+    Mesh m = readMeshFile(lodgraph::test::assetPath(a), io::BuildOptions{}, intr).mesh;
+    ASSERT_TRUE(m.connectivityIsCanonical()) << a;
+    ASSERT_TRUE(lodgraph::test::sameConnectivity(m.om(), lodgraph::test::addFaceReference(m.om()))) << a;
+    for (size_t f = 0; f < m.faceCount(); ++f) m.macro[f] = 1;
+    auto [lo, hi] = m.bounds();
+    const double r = 0.03 * (hi - lo).norm();
+    size_t copied = 0;
+    expectCopyEqualsRebuild(m, r, a, &copied);
+    const bool foliage = std::string(a) != "stanford_bunny/stanford-bunny.obj";  // the bunny is one piece
+    if (foliage) EXPECT_GT(copied, m.faceCount() / 8) << a;
+    expectCopyEqualsRebuild(*run(m, r).rec->geometry, 2 * r, std::string(a) + " level 2", &copied);
+    if (foliage) EXPECT_GT(copied, 0u) << a;
   }
 }

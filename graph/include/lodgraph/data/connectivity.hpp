@@ -32,6 +32,31 @@ class TriConnectivityBuilder {
   // face's corners from its halfedge are b, c, a.
   int32_t faceHalfedge(size_t f) const { return fHe_[f]; }
   int32_t nextHalfedge(int32_t h) const { return he_[size_t(h)].next; }
+
+  // Copying the unchanged components of a canonical source (Mesh::connectivityIsCanonical). The records of a
+  // vertex-connected component depend on its own faces alone, in order; so where a rebuild of `src` (faces in
+  // src's order, some removed or changed) leaves a component's faces all in place, unchanged, their records are
+  // src's, renumbered: each edge a face created in src (its even halfedge is that face's) it creates again, in the
+  // same order. A run of consecutive src faces of such components creates a contiguous range of src edges, which
+  // becomes a contiguous range of output edges: its records are copied in bulk, shifted.
+  // beginCopy(src) once (false: OpenMesh's kernel does not store plain records, copy nothing then); then, in the
+  // face sequence, copyRun(F, G) in place of the addFace calls of src faces [F, G) (all of unchanged components),
+  // addFace for the others (the components are disjoint: neither reads the other's records); then finishCopy.
+  // false from copyRun or finishCopy: src was not canonical or a copied component was not whole (a reference to a
+  // halfedge no copied face made); the builder is then unusable (the caller rebuilds without copying).
+  bool beginCopy(const TriMesh& src);
+  bool copyRun(int32_t F, int32_t G);
+  // Fills in the copied records and their halfedge UVs (uv: the output's per-halfedge array, at least
+  // halfedgeCount() long; a copied boundary halfedge gets (0, 0)): vertexMap (src vertex -> output vertex, -1:
+  // removed), faceMap (src face -> output face), rebuilt[v] != 0 for the src vertices of the components built
+  // by addFace (the others' halfedges come from src).
+  bool finishCopy(const int32_t* vertexMap, const int32_t* faceMap, const uint8_t* rebuilt, OpenMesh::Vec2f* uv);
+  // Marks (mark[v] = 1) every vertex of `om` connected through faces to a marked one (mark[v] 0 or 1 on entry):
+  // walks the one-rings (outgoing halfedges clockwise, which visits every fan of a non-manifold vertex). false
+  // (mark then unspecified): more than `limit` vertices would be marked, or the kernel's layout is not the
+  // plain-record one.
+  static bool markConnected(const TriMesh& om, uint8_t* mark, size_t limit);
+
   // Resizes om to (nv, edges, faces) and writes the connectivity (vertex, halfedge and face links). Points and
   // other properties are left as they are (existing vertices keep their points; new elements get defaults).
   void writeTo(TriMesh& om) const;
@@ -57,6 +82,20 @@ class TriConnectivityBuilder {
   }
   std::vector<He, LargeArrayAllocator<He>> he_;
   std::vector<int32_t> vHe_, fHe_;
+  // Copy state: src's records and texture coordinates; the runs copied, in face order (so by src edge too).
+  const He* srcHe_ = nullptr;
+  const int32_t* srcVHe_ = nullptr;
+  const int32_t* srcFHe_ = nullptr;
+  const OpenMesh::Vec2f* srcUv_ = nullptr;
+  size_t srcVertices_ = 0, srcEdges_ = 0, srcFaces_ = 0;
+  struct Run {
+    int32_t F, G;    // src faces [F, G) -> output faces from f
+    int32_t f;
+    int32_t E0, E1;  // src edges [E0, E1) -> output edges from e
+    int32_t e;
+  };
+  std::vector<Run> runs_;
+  int32_t mapHe(int32_t h) const;  // a src halfedge of a copied run -> its output halfedge, -1: not copied
 };
 
 }  // namespace lodgraph

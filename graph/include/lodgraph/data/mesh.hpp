@@ -144,8 +144,9 @@ struct MeshTopology {
   mutable std::mutex mutex;
   mutable bool hashed = false;
   mutable TopologyHashes hashes;
+  bool canonical = false;  // Mesh::connectivityIsCanonical
   MeshTopology() = default;
-  MeshTopology(const MeshTopology& o) : om(o.om) {}  // the hashes are recomputed on demand
+  MeshTopology(const MeshTopology& o) : om(o.om), canonical(o.canonical) {}  // the hashes are recomputed on demand
   MeshTopology& operator=(const MeshTopology&) = delete;
 };
 }  // namespace detail
@@ -160,8 +161,23 @@ class Mesh {
 
   // The topology, read-only (shared with copies of this Mesh).
   const TriMesh& om() const { return topo_->om; }
-  // The topology, writable: copies it first if another Mesh shares it; drops the memoized hashes.
+  // The topology, writable: copies it first if another Mesh shares it; drops the memoized hashes and the
+  // canonical-connectivity flag.
   TriMesh& editOm();
+  // Makes the topology this Mesh's own (a copy if another Mesh shares it) without editing it: the copy keeps the
+  // canonical-connectivity flag, its hashes are computed on first use (benchmarks use it for a cold input).
+  void unshareTopology();
+  // True if the connectivity is known to be canonical: the halfedge, vertex and face records are exactly those
+  // that adding the faces, in face order, to a mesh of vertexCount() isolated vertices with add_face(c2, c0, c1)
+  // gives, (c0, c1, c2) a face's corners from its halfedge, no element ever deleted. Then edges are numbered in
+  // the order faces create them, the even halfedge of an edge belongs to the face that created it, and the
+  // records of a connected component depend on that component's faces alone (add_face only reads and links
+  // elements of the vertices it is given), so a stage rebuilding the mesh with some components unchanged can
+  // copy theirs, renumbered (Simplify does). Set by the stages that build a mesh that way (ReadMesh's sequential
+  // add_face, deserializeMesh and Simplify's output, both through TriConnectivityBuilder) with
+  // markConnectivityCanonical(), right after building; cleared by editOm(). false says nothing about the mesh.
+  bool connectivityIsCanonical() const { return topo_->canonical; }
+  void markConnectivityCanonical() { topo_->canonical = true; }
   // Makes this Mesh use o's topology (shared). The attribute columns are not touched: the caller sizes them.
   void shareTopology(const Mesh& o) { topo_ = o.topo_; }
   bool sharesTopologyWith(const Mesh& o) const { return topo_ == o.topo_; }
@@ -189,8 +205,10 @@ class Mesh {
 
   size_t faceCount() const { return om().n_faces(); }
   size_t vertexCount() const { return om().n_vertices(); }
-  // Adds a triangle with default attributes; returns the face handle (invalid if OpenMesh refused
-  // it as non-manifold: the caller must handle that, see nodes/io/ for the splitting policy).
+  // Adds a triangle with default attributes, corners a, b, c from the face's halfedge; returns the face handle
+  // (invalid if OpenMesh refused it as non-manifold: the caller must handle that, see nodes/io/ for the
+  // splitting policy). A mesh built by addTriangle alone (and add_vertex) has canonical connectivity (the caller
+  // marks it: markConnectivityCanonical).
   TriMesh::FaceHandle addTriangle(TriMesh::VertexHandle a, TriMesh::VertexHandle b, TriMesh::VertexHandle c);
   void setDefaultAttributes(TriMesh::FaceHandle f);
   // Resizes every attribute column to faceCount(): new faces get the default attributes (source = own index).
