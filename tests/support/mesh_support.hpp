@@ -33,6 +33,27 @@ inline std::vector<std::array<int, 3>> gridTrianglesWithHoles(int n, int ci, int
   return tris;
 }
 
+// The vertex-connected components of `om` (through shared face corners): a representative vertex per vertex
+// (union-find over the face corners; isolated vertices represent themselves).
+inline std::vector<int> vertexComponents(const TriMesh& om) {
+  std::vector<int> par(om.n_vertices());
+  for (size_t i = 0; i < par.size(); ++i) par[i] = int(i);
+  auto find = [&](int x) {
+    while (par[size_t(x)] != x) x = par[size_t(x)] = par[size_t(par[size_t(x)])];
+    return x;
+  };
+  for (auto f : om.faces()) {
+    int a = -1;
+    for (auto v : om.fv_range(f)) {
+      const int r = find(v.idx());
+      if (a < 0) a = r;
+      else par[size_t(r)] = find(a);
+    }
+  }
+  for (size_t i = 0; i < par.size(); ++i) par[i] = find(int(i));
+  return par;
+}
+
 // What deserializeMesh and the Simplifier's output must reproduce: the vertices of `src`, then OpenMesh's
 // add_face(c2, c0, c1) for every face of `src` in order (c0, c1, c2 its corners from its halfedge), each face's
 // halfedge then set to the one pointing to c0, and the corner UVs copied.

@@ -452,20 +452,8 @@ TEST(Data, MarkConnectedMarksComponents) {
   const Mesh m = readMeshFile(lodgraph::test::assetPath("bush_1/bush_1.obj"), io::BuildOptions{}, intr).mesh;
   const TriMesh& om = m.om();
   const size_t nv = om.n_vertices();
-  std::vector<int> par(nv);
-  for (size_t i = 0; i < nv; ++i) par[i] = int(i);
-  auto find = [&](int x) {
-    while (par[size_t(x)] != x) x = par[size_t(x)] = par[size_t(par[size_t(x)])];
-    return x;
-  };
-  for (auto f : om.faces()) {
-    int a = -1;
-    for (auto v : om.fv_range(f)) {
-      const int rt = find(v.idx());
-      if (a < 0) a = rt;
-      else par[size_t(rt)] = find(a);
-    }
-  }
+  const std::vector<int> comp = lodgraph::test::vertexComponents(om);
+  auto find = [&](int v) { return comp[size_t(v)]; };
   std::mt19937 rng(11);
   for (int trial = 0; trial < 4; ++trial) {
     std::vector<uint8_t> mark(nv, 0), want(nv, 0);

@@ -1480,23 +1480,11 @@ TEST(Simplify, IndependentOfInputEdgeNumbering) {
 
 namespace {
 // Faces of `in` in connected components (through shared vertices) none of whose faces the record removed: the
-// faces the Simplifier may copy from a canonical input. Union-find over the input faces' corners.
+// faces the Simplifier may copy from a canonical input.
 size_t facesInUntouchedComponents(const TriMesh& in, const CollapseRecord& rec) {
-  std::vector<int> par(in.n_vertices());
-  for (size_t i = 0; i < par.size(); ++i) par[i] = int(i);
-  auto find = [&](int x) {
-    while (par[size_t(x)] != x) x = par[size_t(x)] = par[size_t(par[size_t(x)])];
-    return x;
-  };
-  for (auto f : in.faces()) {
-    int a = -1;
-    for (auto v : in.fv_range(f)) {
-      const int r = find(v.idx());
-      if (a < 0) a = r;
-      else par[size_t(r)] = find(a);
-    }
-  }
-  std::vector<char> touched(par.size(), 0);
+  const std::vector<int> comp = lodgraph::test::vertexComponents(in);
+  auto find = [&](int v) { return comp[size_t(v)]; };
+  std::vector<char> touched(comp.size(), 0);
   for (auto f : in.faces())
     if (rec.faceMap[size_t(f.idx())] < 0) touched[size_t(find(in.fv_range(f).begin()->idx()))] = 1;
   size_t n = 0;
