@@ -170,12 +170,14 @@ bool TriConnectivityBuilder::copyRun(int32_t F, int32_t G) {
   return true;
 }
 
-int32_t TriConnectivityBuilder::mapHe(int32_t h) const {
-  if (h < 0) return -1;
-  const int32_t e = h >> 1;
+const TriConnectivityBuilder::Run* TriConnectivityBuilder::runOf(int32_t e) const {
   auto it = std::upper_bound(runs_.begin(), runs_.end(), e, [](int32_t x, const Run& r) { return x < r.E1; });
-  if (it == runs_.end() || e < it->E0) return -1;
-  return 2 * (it->e + e - it->E0) + (h & 1);
+  return it == runs_.end() || e < it->E0 ? nullptr : &*it;
+}
+
+int32_t TriConnectivityBuilder::mapHe(int32_t h) const {
+  const Run* r = h < 0 ? nullptr : runOf(h >> 1);
+  return r ? h + 2 * (r->e - r->E0) : -1;
 }
 
 bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t* faceMap, const uint8_t* rebuilt,
@@ -206,16 +208,9 @@ bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t*
     if (rebuilt[v] || vertexMap[v] < 0) continue;
     const int32_t h = srcVHe_[v];
     if (h < 0) continue;  // isolated
-    int32_t o;
-    if (last && h >= 2 * last->E0 && h < 2 * last->E1) {
-      o = h + 2 * (last->e - last->E0);
-    } else {
-      const int32_t e = h >> 1;
-      auto it = std::upper_bound(runs_.begin(), runs_.end(), e, [](int32_t x, const Run& r) { return x < r.E1; });
-      if (it == runs_.end() || e < it->E0) return false;
-      last = &*it, o = h + 2 * (it->e - it->E0);
-    }
-    vHe_[size_t(vertexMap[v])] = o;
+    if (!last || h < 2 * last->E0 || h >= 2 * last->E1)
+      if (!(last = runOf(h >> 1))) return false;
+    vHe_[size_t(vertexMap[v])] = h + 2 * (last->e - last->E0);
   }
   return true;
 }

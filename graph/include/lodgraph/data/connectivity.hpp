@@ -95,7 +95,8 @@ class TriConnectivityBuilder {
     int32_t e;
   };
   std::vector<Run> runs_;
-  int32_t mapHe(int32_t h) const;  // a src halfedge of a copied run -> its output halfedge, -1: not copied
+  const Run* runOf(int32_t e) const;  // the copied run that made src edge e, nullptr: none
+  int32_t mapHe(int32_t h) const;     // a src halfedge of a copied run -> its output halfedge, -1: not copied
 };
 
 }  // namespace lodgraph

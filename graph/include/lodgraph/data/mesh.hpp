@@ -174,7 +174,7 @@ class Mesh {
   // records of a connected component depend on that component's faces alone (add_face only reads and links
   // elements of the vertices it is given), so a stage rebuilding the mesh with some components unchanged can
   // copy theirs, renumbered (Simplify does). Set by the stages that build a mesh that way (ReadMesh's sequential
-  // add_face, deserializeMesh and Simplify's output, both through TriConnectivityBuilder) with
+  // addTriangle, deserializeMesh and Simplify's output, both through TriConnectivityBuilder) with
   // markConnectivityCanonical(), right after building; cleared by editOm(). false says nothing about the mesh.
   bool connectivityIsCanonical() const { return topo_->canonical; }
   void markConnectivityCanonical() { topo_->canonical = true; }
