@@ -1498,12 +1498,17 @@ size_t facesInUntouchedComponents(const TriMesh& in, const CollapseRecord& rec) 
 // connectivity record for record (meshBytes holds the corners; sameConnectivity also the edge and halfedge
 // numbering, next/prev links and vertex halfedges that the next level's edge ids depend on). The copy is taken
 // for exactly the faces in components no collapse touched; the output is canonical (marked, and equal to
-// add_face's sequence over its own faces).
-void expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::string& what, size_t* copiedOut = nullptr) {
-  ASSERT_TRUE(canonical.connectivityIsCanonical()) << what;
+// add_face's sequence over its own faces). Returns the faces copied with volume placement: by the heuristic
+// (auto) and forced.
+struct Copied {
+  size_t autoFaces = 0, forcedFaces = 0;
+};
+Copied expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::string& what) {
+  Copied out;
+  EXPECT_TRUE(canonical.connectivityIsCanonical()) << what;
   Mesh plain(canonical);
   plain.editOm();
-  ASSERT_FALSE(plain.connectivityIsCanonical()) << what;
+  EXPECT_FALSE(plain.connectivityIsCanonical()) << what;
   for (auto pl : {S::Placement::Qem, S::Placement::Volume}) {
     Interrupter intr;
     S::Options o;
@@ -1529,8 +1534,9 @@ void expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::string&
     EXPECT_TRUE(a->geometry->connectivityIsCanonical() && b->geometry->connectivityIsCanonical()) << label;
     EXPECT_TRUE(lodgraph::test::sameConnectivity(a->geometry->om(), lodgraph::test::addFaceReference(a->geometry->om())))
         << label;
-    if (copiedOut && pl == S::Placement::Volume) *copiedOut = sc.copiedFaces;
+    if (pl == S::Placement::Volume) out = {sa.copiedFaces, sc.copiedFaces};
   }
+  return out;
 }
 }  // namespace
 
@@ -1586,13 +1592,15 @@ TEST(Simplify, CopiesUntouchedComponentsOfCanonicalInput) {
   ByteReader rd(bytes);
   auto loaded = deserializeMesh(rd);
   EXPECT_TRUE(lodgraph::test::sameConnectivity(loaded->om(), lodgraph::test::addFaceReference(loaded->om())));
-  size_t copied = 0;
-  expectCopyEqualsRebuild(*loaded, 0.2, "components", &copied);
-  EXPECT_GT(copied, 800u + 6 * 6 * 2 + 3 - 1);  // at least the leaves, the sub-resolution patch and the bowtie
-  EXPECT_LT(copied, loaded->faceCount());
+  // Mostly untouched faces: the heuristic copies (the same count as forced).
+  Copied copied = expectCopyEqualsRebuild(*loaded, 0.2, "components");
+  EXPECT_GT(copied.forcedFaces, 800u + 6 * 6 * 2 + 3 - 1);  // at least the leaves, the sub-resolution patch and the bowtie
+  EXPECT_LT(copied.forcedFaces, loaded->faceCount());
+  EXPECT_EQ(copied.autoFaces, copied.forcedFaces);
   auto level1 = run(*loaded, 0.2);
-  expectCopyEqualsRebuild(*level1.rec->geometry, 0.4, "components, level 2", &copied);
-  EXPECT_GT(copied, 800u);
+  copied = expectCopyEqualsRebuild(*level1.rec->geometry, 0.4, "components, level 2");
+  EXPECT_GT(copied.forcedFaces, 800u);
+  EXPECT_EQ(copied.autoFaces, copied.forcedFaces);
 }
 
 // The shared assets as read (the reader's sequential add_face: canonical, checked against add_face's sequence)
@@ -1608,11 +1616,14 @@ TEST(Simplify, CopiesUntouchedComponentsOfAssets) {
     for (size_t f = 0; f < m.faceCount(); ++f) m.macro[f] = 1;
     auto [lo, hi] = m.bounds();
     const double r = 0.03 * (hi - lo).norm();
-    size_t copied = 0;
-    expectCopyEqualsRebuild(m, r, a, &copied);
+    const Copied copied = expectCopyEqualsRebuild(m, r, a);
     const bool foliage = std::string(a) != "stanford_bunny/stanford-bunny.obj";  // the bunny is one piece
-    if (foliage) EXPECT_GT(copied, m.faceCount() / 8) << a;
-    expectCopyEqualsRebuild(*run(m, r).rec->geometry, 2 * r, std::string(a) + " level 2", &copied);
-    if (foliage) EXPECT_GT(copied, 0u) << a;
+    if (foliage) EXPECT_GT(copied.forcedFaces, m.faceCount() / 8) << a;
+    // oak_medium (7 of its 5,460 components touched): the heuristic copies; the bunny (one piece, all of it in
+    // the loop's region): it does not try.
+    if (std::string(a) == "oak_medium/oak_medium.obj") EXPECT_EQ(copied.autoFaces, copied.forcedFaces) << a;
+    if (!foliage) EXPECT_EQ(copied.autoFaces, 0u) << a;
+    const Copied level2 = expectCopyEqualsRebuild(*run(m, r).rec->geometry, 2 * r, std::string(a) + " level 2");
+    if (foliage) EXPECT_GT(level2.forcedFaces, 0u) << a;
   }
 }
