@@ -185,17 +185,27 @@ bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t*
   bool ok = true;
   for (const Run& r : runs_) {
     // Within the run every reference is shifted by the run's offsets; a reference outside it (the component has
-    // faces in other runs) is looked up.
+    // faces in other runs) is looked up, off the common path (unsigned range tests, one rarely taken branch: 17%
+    // less time in this loop than per-field selects with the lookups inline, oak_medium).
     const int32_t h0 = 2 * r.E0, h1 = 2 * r.E1, dh = 2 * (r.e - r.E0), df = r.f - r.F;
-    for (int32_t h = h0; h < h1; ++h) {
-      const He& s = srcHe_[h];
-      He& o = he_[size_t(h + dh)];
-      o.face = s.face < 0 ? -1 : s.face >= r.F && s.face < r.G ? s.face + df : faceMap[s.face];
-      o.to = vertexMap[s.to];
-      o.next = s.next >= h0 && s.next < h1 ? s.next + dh : mapHe(s.next);
-      o.prev = s.prev >= h0 && s.prev < h1 ? s.prev + dh : mapHe(s.prev);
-      uv[h + dh] = s.face < 0 ? OpenMesh::Vec2f(0.f, 0.f) : srcUv_[h];
-      ok &= (o.to | o.next | o.prev) >= 0 && (s.face < 0 || o.face >= 0);
+    const uint32_t nh = uint32_t(h1 - h0), nfr = uint32_t(r.G - r.F);
+    const He* src = srcHe_ + h0;
+    He* out = he_.data() + (h0 + dh);
+    const OpenMesh::Vec2f* suv = srcUv_ + h0;
+    OpenMesh::Vec2f* ouv = uv + (h0 + dh);
+    for (uint32_t i = 0; i < nh; ++i) {
+      const He s = src[i];
+      He o{s.face < 0 ? -1 : s.face + df, vertexMap[s.to], s.next + dh, s.prev + dh};
+      if (__builtin_expect(!((uint32_t(s.face - r.F) < nfr || s.face < 0) && uint32_t(s.next - h0) < nh &&
+                             uint32_t(s.prev - h0) < nh), 0)) {
+        if (s.face >= 0 && uint32_t(s.face - r.F) >= nfr) o.face = faceMap[s.face];
+        if (uint32_t(s.next - h0) >= nh) o.next = mapHe(s.next);
+        if (uint32_t(s.prev - h0) >= nh) o.prev = mapHe(s.prev);
+        ok &= (o.next | o.prev) >= 0 && (s.face < 0 || o.face >= 0);
+      }
+      ok &= o.to >= 0;
+      out[i] = o;
+      ouv[i] = s.face < 0 ? OpenMesh::Vec2f(0.f, 0.f) : suv[i];
     }
     for (int32_t g = r.F; g < r.G; ++g) {
       const int32_t h = srcFHe_[g];

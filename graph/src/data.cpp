@@ -161,17 +161,22 @@ bool Mesh::attributesConsistent() const {
 }
 
 int64_t firstNonFiniteVertex(const TriMesh& om) {
-  // inf and NaN have every exponent bit set: an OR over that test (an integer chain, one cycle per coordinate)
-  // decides, the exact search runs only when something is bad.
+  // inf and NaN have every exponent bit set: (u & exponent mask) + one exponent unit then carries into the sign
+  // bit, for them only. An OR of that over all coordinates (four independent chains: integer adds and ORs, no
+  // compare) decides; the exact search runs only when something is bad.
   const double* pts = om.n_vertices() ? om.points()->data() : nullptr;
   const size_t n3 = 3 * om.n_vertices();
-  constexpr uint64_t kExp = 0x7ff0000000000000ull;
-  uint64_t bad = 0;
-  for (size_t i = 0; i < n3; ++i) {
+  constexpr uint64_t kExp = 0x7ff0000000000000ull, kUnit = 0x0010000000000000ull;
+  auto carry = [&](size_t i) {
     uint64_t u;
     std::memcpy(&u, pts + i, sizeof u);
-    bad |= uint64_t((~u & kExp) == 0);
-  }
+    return (u & kExp) + kUnit;
+  };
+  uint64_t b0 = 0, b1 = 0, b2 = 0, b3 = 0;
+  size_t i = 0;
+  for (; i + 4 <= n3; i += 4) b0 |= carry(i), b1 |= carry(i + 1), b2 |= carry(i + 2), b3 |= carry(i + 3);
+  for (; i < n3; ++i) b0 |= carry(i);
+  const bool bad = ((b0 | b1 | b2 | b3) >> 63) != 0;
   if (bad)
     for (size_t i = 0; i < n3; ++i)
       if (!std::isfinite(pts[i])) return int64_t(i / 3);

@@ -67,7 +67,9 @@ size_t ReplayPlan::memoryBytes() const {
   return sizeof(*this) + (rowFace.size() + entryRow.size()) * 4 + segments.size() * sizeof(Segment);
 }
 
-std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec) {
+std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec) { return buildReplayPlan(rec, {}); }
+
+std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec, const std::vector<PlanRun>& runs) {
   auto plan = std::make_shared<ReplayPlan>();
   constexpr uint32_t kNoRow = 0xffffffffu;
   std::vector<uint32_t> row(rec.entryFace.empty() ? 0 : rec.inFaces, kNoRow);  // input face -> row
@@ -80,15 +82,24 @@ std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec) {
   const size_t nfo = rec.outFaceSource.size();
   bool identity = rec.ops.empty() && nfo == rec.inFaces;
   auto& seg = plan->segments;
+  auto append = [&](uint32_t F, uint32_t len) {  // len faces from F on, none with a row
+    if (!seg.empty() && seg.back().len > 0 && seg.back().in + seg.back().len == F) seg.back().len += len;
+    else seg.push_back({F, len, 0});
+  };
+  auto run = runs.begin();
   for (size_t f = 0; f < nfo; ++f) {
+    if (run != runs.end() && run->out == f && run->len > 0) {  // as the faces one by one below (checked by the tests)
+      identity = identity && run->first == f;
+      append(run->first, run->len);
+      f += run->len - 1, ++run;
+      continue;
+    }
     const uint32_t F = rec.outFaceSource[f];
     identity = identity && F == f;
     if (!row.empty() && row[F] != kNoRow) {
       seg.push_back({F, 0, row[F]});
-    } else if (!seg.empty() && seg.back().len > 0 && seg.back().in + seg.back().len == F) {
-      ++seg.back().len;
     } else {
-      seg.push_back({F, 1, 0});
+      append(F, 1);
     }
   }
   plan->identity = identity;
@@ -597,12 +608,25 @@ class Simplifier {
     }
   }
 
-  // Results in input numbering (after run()): the vertex each collapsed vertex merged into (-1: alive), the
-  // surviving faces and their current corners, and the current positions (outPos).
+  // Results in input numbering (after exportResults()): the vertex each collapsed vertex merged into (-1: alive), the
+  // surviving faces and their current corners, and the current positions (writePositions).
   std::vector<int32_t> parent;
   std::vector<uint8_t> faceAlive_;
   std::vector<uint32_t> gfv_;  // input face corner 3F+k -> input vertex
-  Vec3 outPos(uint32_t v) const { return vLocal_[v] != kNone ? P_[vLocal_[v]] : Vec3(iom_.points()[v]); }
+  std::vector<uint32_t> collapsed;  // the collapsed vertices (parent >= 0), increasing
+  // Writes the output positions: out[vertexMap[v]] for every surviving vertex v (vertexMap: input -> output id),
+  // the input's points copied in the runs between collapsed vertices, then the loop's positions of its region.
+  void writePositions(const int32_t* vertexMap, OpenMesh::Vec3d* out) const {
+    const OpenMesh::Vec3d* ip = iom_.points();
+    uint32_t from = 0;
+    for (size_t i = 0; i <= collapsed.size(); ++i) {
+      const uint32_t to = i < collapsed.size() ? collapsed[i] : uint32_t(iom_.n_vertices());
+      if (to > from) std::memcpy(out + vertexMap[from], ip + from, (to - from) * sizeof(OpenMesh::Vec3d));
+      from = to + 1;
+    }
+    for (size_t l = 0; l < gV_.size(); ++l)
+      if (parentL_[l] < 0) out[vertexMap[gV_[l]]] = P_[l];
+  }
   size_t activeFaces() const { return gF_.size(); }  // F1 (see init)
 
  private:
@@ -742,8 +766,10 @@ class Simplifier {
   // Writes the results back in input numbering (parent, faceAlive_, gfv_).
   void exportResults() {
     parent.assign(iom_.n_vertices(), -1);
+    collapsed.clear();
     for (size_t l = 0; l < gV_.size(); ++l)
-      if (parentL_[l] >= 0) parent[gV_[l]] = int32_t(gV_[size_t(parentL_[l])]);
+      if (parentL_[l] >= 0) parent[gV_[l]] = int32_t(gV_[size_t(parentL_[l])]), collapsed.push_back(gV_[l]);
+    std::sort(collapsed.begin(), collapsed.end());
     for (size_t lf = 0; lf < gF_.size(); ++lf) {
       const uint32_t F = gF_[lf];
       if (!faceAliveL_[lf]) {
@@ -1189,10 +1215,10 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   {  // through the property arrays (the skipping iterators and per-element accessors cost ~20 ns per element)
     const auto* vst = iom.property(iom.vertex_status_pph()).data_vector().data();
     const auto* fst = iom.property(iom.face_status_pph()).data_vector().data();
-    bool deleted = false;
-    for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) deleted |= vst[v].deleted();
-    for (size_t f = 0, n = iom.n_faces(); f < n; ++f) deleted |= fst[f].deleted();
-    if (deleted) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
+    unsigned bits = 0;  // the OR of every status word (no per-element test), then its deleted bit
+    for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) bits |= vst[v].bits();
+    for (size_t f = 0, n = iom.n_faces(); f < n; ++f) bits |= fst[f].bits();
+    if (bits & OpenMesh::Attributes::DELETED) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
   }
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");
@@ -1217,26 +1243,31 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
 
   // Output geometry: surviving vertices and faces in input order, corners in the input's order.
   const size_t nv = iom.n_vertices(), nf = iom.n_faces();
-  std::vector<int32_t> newV(nv, -1);
+  // vertexMap: the surviving vertices numbered in input order, then each collapsed vertex mapped to its root's id
+  // (the parent chains run through collapsed vertices only: path-compressed in place, not used afterwards).
+  rec->vertexMap.resize(nv);
+  int32_t* vmap = rec->vertexMap.data();
+  const int32_t* par0 = s.parent.data();
   int32_t nvo = 0;
-  for (size_t v = 0; v < nv; ++v)
-    if (s.parent[v] < 0) newV[v] = nvo++;
-  size_t nfo = 0;
-  for (size_t f = 0; f < nf; ++f) nfo += s.faceAlive_[f];
-  auto geo = std::make_shared<Mesh>();
-  TriMesh& om = geo->editOm();
-  rec->vertexMap.assign(nv, -1);
-  std::vector<int32_t>& par = s.parent;  // path-compressed in place (not used afterwards)
   for (size_t v = 0; v < nv; ++v) {
+    const bool alive = par0[v] < 0;
+    vmap[v] = alive ? nvo : -1, nvo += alive;
+  }
+  std::vector<int32_t>& par = s.parent;
+  for (const uint32_t v : s.collapsed) {
     int32_t r = int32_t(v);
     while (par[r] >= 0) r = par[r];
     for (int32_t w = int32_t(v); par[w] >= 0;) {
       const int32_t n = par[w];
       par[w] = r, w = n;
     }
-    rec->vertexMap[v] = newV[r];
-    if (newV[r] < 0) throw ComputeError("Simplify: internal error, vertex " + std::to_string(v) + " lost");
+    vmap[v] = vmap[r];
+    if (vmap[r] < 0) throw ComputeError("Simplify: internal error, vertex " + std::to_string(v) + " lost");
   }
+  size_t nfo = 0;
+  for (size_t f = 0; f < nf; ++f) nfo += s.faceAlive_[f];
+  auto geo = std::make_shared<Mesh>();
+  TriMesh& om = geo->editOm();
   rec->faceMap.assign(nf, -1);
   rec->outFaceSource.resize(nfo);
   rec->outCornerSource.resize(nfo * 3);
@@ -1256,11 +1287,13 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   std::vector<uint8_t> touched;
   bool copy = in.connectivityIsCanonical() && (2 * s.activeFaces() <= nf || opt.alwaysCopyUntouched);
   if (copy) {
-    touched.resize(nv);
-    for (size_t v = 0; v < nv; ++v) touched[v] = s.parent[v] >= 0;
+    touched.assign(nv, 0);
+    for (const uint32_t v : s.collapsed) touched[v] = 1;
     copy = TriConnectivityBuilder::markConnected(iom, touched.data(), opt.alwaysCopyUntouched ? nv : 2 * nv / 3);
   }
+  std::vector<PlanRun> planRuns;  // the copied runs, in output faces: whole segments of the replay plan
   auto build = [&](bool copyUntouched) {
+    planRuns.clear();
     TriConnectivityBuilder b(size_t(nvo), nfo);
     if (copyUntouched && !b.beginCopy(iom)) return false;
     FaceColumn<uint8_t>::Vector mac(nfo);
@@ -1293,6 +1326,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
           if (touched[cg[1]] || touched[cg[2]]) return false;
         }
         if (!b.copyRun(int32_t(F), int32_t(G))) return false;
+        planRuns.push_back({uint32_t(f), uint32_t(F), uint32_t(G - F)});
         if (b.halfedgeCount() > uv.size()) uv.resize(std::max(2 * uv.size(), b.halfedgeCount()));
         for (size_t g = F; g < G; ++g, ++f) {
           fmap[g] = int32_t(f), ofs[f] = uint32_t(g);
@@ -1307,7 +1341,7 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
       if (copyUntouched && (!touched[c[1]] || !touched[c[2]])) return false;
       int32_t he[3];
       const int32_t made = int32_t(b.halfedgeCount());  // halfedges from here on are this face's new edges
-      if (!b.addFace(newV[c[2]], newV[c[0]], newV[c[1]], he))
+      if (!b.addFace(vmap[c[2]], vmap[c[0]], vmap[c[1]], he))  // alive corners: vmap is their output id
         throw ComputeError("Simplify: internal error, output face from input face " + std::to_string(F) + " is not manifold");
       fmap[F] = int32_t(f);
       ofs[f] = uint32_t(F);
@@ -1337,13 +1371,11 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   if (!build(copy)) build(false);
   geo->markConnectivityCanonical();
   geo->resizeAttributes();  // the default reflectance (macro and source are already sized)
-  OpenMesh::Vec3d* opts = om.property(om.points_pph()).data_vector().data();  // raw: set_point is 3 loads deep
-  for (size_t v = 0; v < nv; ++v)
-    if (newV[v] >= 0) opts[newV[v]] = s.outPos(uint32_t(v));
+  s.writePositions(vmap, om.property(om.points_pph()).data_vector().data());  // raw: set_point is 3 loads deep
   st.outputFaces = om.n_faces();
   st.outputVertices = om.n_vertices();
   rec->geometry = std::move(geo);
-  rec->plan = buildReplayPlan(*rec);
+  rec->plan = buildReplayPlan(*rec, planRuns);
   return rec;
 }
 

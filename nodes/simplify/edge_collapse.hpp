@@ -93,6 +93,13 @@ struct CollapseRecord {
 
 // The replay plan of `rec` (ops, entries and outFaceSource must be final). O(entries + output faces).
 std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec);
+// The same plan, given runs of output faces known to hold no entry face and to come from consecutive input faces
+// (rec.outFaceSource[f + i] == first + i for each run: what Simplify's copy of untouched components makes), each
+// appended to the segments whole instead of face by face. Runs in increasing output order, disjoint.
+struct PlanRun {
+  uint32_t out, first, len;
+};
+std::shared_ptr<const ReplayPlan> buildReplayPlan(const CollapseRecord& rec, const std::vector<PlanRun>& runs);
 
 void serializeCollapseRecord(const CollapseRecord& r, ByteWriter& w);
 std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& r);

@@ -1100,6 +1100,18 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
   }
 }
 
+namespace {
+// Two replay plans equal in every field.
+bool samePlan(const ReplayPlan& a, const ReplayPlan& b) {
+  if (a.rowFace != b.rowFace || a.entryRow != b.entryRow || a.identity != b.identity) return false;
+  if (a.segments.size() != b.segments.size()) return false;
+  for (size_t i = 0; i < a.segments.size(); ++i)
+    if (a.segments[i].in != b.segments[i].in || a.segments[i].len != b.segments[i].len || a.segments[i].row != b.segments[i].row)
+      return false;
+  return true;
+}
+}  // namespace
+
 // The replay plan (derived from the record, never serialized) against an oracle computed here from the record's
 // own arrays: rows = the distinct entry faces in order of first use, entry -> row consistent, segments that expand
 // to outFaceSource with runs only over unfiltered, consecutive input faces and one segment per filtered face;
@@ -1148,14 +1160,7 @@ TEST(Simplify, ReplayPlanMatchesRecord) {
   ByteReader rd(bytes);
   auto back = deserializeCollapseRecord(rd);
   ASSERT_TRUE(back->plan);
-  EXPECT_EQ(back->plan->rowFace, plan.rowFace);
-  EXPECT_EQ(back->plan->entryRow, plan.entryRow);
-  ASSERT_EQ(back->plan->segments.size(), plan.segments.size());
-  for (size_t i = 0; i < plan.segments.size(); ++i) {
-    EXPECT_EQ(back->plan->segments[i].in, plan.segments[i].in);
-    EXPECT_EQ(back->plan->segments[i].len, plan.segments[i].len);
-    EXPECT_EQ(back->plan->segments[i].row, plan.segments[i].row);
-  }
+  EXPECT_TRUE(samePlan(*back->plan, plan));
   // Without a plan: the replay builds one itself, same bytes.
   CollapseRecord bare = *rec;
   bare.plan.reset();
@@ -1309,6 +1314,22 @@ TEST(Simplify, BadParams) {
   try {
     S::simplifyMacroSurfaces(holed, o, intr);
     ADD_FAILURE() << "deleted face accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("deleted"), std::string::npos) << e.what();
+  }
+  // So is a deleted vertex (an isolated one: its deletion touches no face); other status bits are not refusals.
+  Mesh extra = m;
+  TriMesh& eo = extra.editOm();
+  const auto iso = eo.add_vertex(TriMesh::Point(0, 0, 0));
+  extra.resizeAttributes();
+  for (auto v : eo.vertices()) eo.status(v).set_selected(true), eo.status(v).set_tagged(true);
+  for (auto f : eo.faces()) eo.status(f).set_feature(true);
+  EXPECT_NO_THROW(S::simplifyMacroSurfaces(extra, o, intr));
+  eo.delete_vertex(iso, false);
+  ASSERT_TRUE(eo.status(iso).deleted());
+  try {
+    S::simplifyMacroSurfaces(extra, o, intr);
+    ADD_FAILURE() << "deleted vertex accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("deleted"), std::string::npos) << e.what();
   }
@@ -1528,6 +1549,9 @@ Copied expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::strin
     EXPECT_EQ(sc.copiedFaces, untouched) << label;
     for (const auto* x : {&a, &c}) {
       EXPECT_TRUE(recordBytes(**x) == recordBytes(*b)) << label;
+      // The plan built with the copied runs as whole segments (buildReplayPlan's run hint) is the face-by-face one.
+      EXPECT_TRUE((*x)->plan && b->plan && samePlan(*(*x)->plan, *b->plan)) << label;
+      EXPECT_TRUE(samePlan(*(*x)->plan, *buildReplayPlan(**x))) << label;
       EXPECT_TRUE(lodgraph::test::sameConnectivity((*x)->geometry->om(), b->geometry->om())) << label;
       EXPECT_TRUE(lodgraph::test::meshBytes(*(*x)->geometry) == lodgraph::test::meshBytes(*b->geometry)) << label;
     }

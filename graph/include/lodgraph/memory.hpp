@@ -61,6 +61,28 @@ struct LargeArrayAllocator {
   static constexpr size_t kHeader = 64;  // room for the block address before the aligned start
 };
 
+// LargeArrayAllocator whose value-less construct() default-initializes: vector::resize(n) then leaves trivial
+// elements (plain records) as they are instead of zeroing them, for arrays whose user writes every element it
+// adds before reading it (the connectivity builder's copied halfedge ranges).
+template <class T>
+struct LargeArrayAllocatorNoInit : LargeArrayAllocator<T> {
+  template <class U>
+  struct rebind {
+    using other = LargeArrayAllocatorNoInit<U>;
+  };
+  LargeArrayAllocatorNoInit() noexcept = default;
+  template <class U>
+  LargeArrayAllocatorNoInit(const LargeArrayAllocatorNoInit<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(static_cast<Args&&>(args)...);
+  }
+};
+
 // An uninitialized array of n trivially copyable T from LargeArrayAllocator (every element is written before it
 // is read by its user), freed on destruction.
 template <class T>

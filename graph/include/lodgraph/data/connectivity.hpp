@@ -80,7 +80,7 @@ class TriConnectivityBuilder {
     }
     return -1;
   }
-  std::vector<He, LargeArrayAllocator<He>> he_;
+  std::vector<He, LargeArrayAllocatorNoInit<He>> he_;  // copyRun's ranges are left for finishCopy to fill
   std::vector<int32_t> vHe_, fHe_;
   // Copy state: src's records and texture coordinates; the runs copied, in face order (so by src edge too).
   const He* srcHe_ = nullptr;
