@@ -96,9 +96,11 @@ target_link_libraries(lodgraph_nodes
   PRIVATE embree OpenImageIO::OpenImageIO PkgConfig::OCIO PkgConfig::XXHASH meshoptimizer::meshoptimizer)
 # The collapse loop and the connectivity builder at -O3 in optimised builds (RelWithDebInfo is -O2): measured
 # 6-7% less Simplify time (tests/bench/lodgraph_simplify_once, oak_medium and spot), the same output bytes
-# (BM_OutputHash): no fast-math, and without FMA in the baseline target no contraction either.
+# (BM_OutputHash): no fast-math, and without FMA in the baseline target no contraction either. Loops aligned to
+# 32 bytes: the collapse loop's time moved by 3-6% with the code layout of unrelated edits to the set-up before it
+# (the same loop, the same bytes); aligned, it stays where it was.
 set_source_files_properties(nodes/simplify/edge_collapse.cpp graph/src/connectivity.cpp
-  PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Release,RelWithDebInfo>:-O3>")
+  PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Release,RelWithDebInfo>:-O3;-falign-loops=32>")
 # tinygltf (libtinygltf-dev) is used header-only: nodes/io/gltf_reader.cpp compiles its implementation.
 set_target_properties(lodgraph_nodes PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 

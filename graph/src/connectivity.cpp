@@ -225,6 +225,13 @@ bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t*
   return true;
 }
 
+bool TriConnectivityBuilder::kernelView(const TriMesh& om, KernelView& out) {
+  if (!kernelLayoutMatches()) return false;
+  out.he = om.n_edges() ? reinterpret_cast<const int32_t*>(&om.edge(TriMesh::EdgeHandle(0))) : nullptr;
+  out.faceHe = om.n_faces() ? reinterpret_cast<const int32_t*>(&om.face(FH(0))) : nullptr;
+  return true;
+}
+
 bool TriConnectivityBuilder::markConnected(const TriMesh& om, uint8_t* mark, size_t limit) {
   if (!kernelLayoutMatches()) return false;
   const size_t nv = om.n_vertices();

@@ -658,20 +658,54 @@ class Simplifier {
     const bool memo = in_.memoizedTopologyHashes(&hashes);
     std::optional<TopologyHasher> th;
     if (!memo) th.emplace(nv, iom_.points(), nf);
-    for (size_t f = 0; f < nf; ++f) {
-      HH h = iom_.halfedge_handle(FH(int(f)));
-      const uint8_t lockAll = macro[f] ? 0 : kLocked;
-      st_.macroFaces += macro[f] != 0;
-      uint32_t prevV = uint32_t(iom_.from_vertex_handle(h).idx());
-      for (uint32_t k = 0; k < 3; ++k) {
-        const uint32_t v = uint32_t(iom_.to_vertex_handle(h).idx());
-        gfv_[3 * f + k] = v;
-        if (!memo) th->corner(v, itc[h.idx()]);
-        vs[v] |= kHasFace | lockAll;
-        if (!iom_.face_handle(iom_.opposite_halfedge_handle(h)).is_valid()) vs[v] |= kLocked, vs[prevV] |= kLocked;
-        prevV = v;
-        h = iom_.next_halfedge_handle(h);
-      }
+    // Plain pointers and locals in the pass: its byte stores (vs) may alias anything, so members and the
+    // counter would be reloaded and stored at every corner otherwise. The kernel's records are read as plain
+    // arrays where OpenMesh stores them so (TriConnectivityBuilder::kernelView; 7% of the set-up on oak_medium),
+    // through its accessors otherwise. The pass is instantiated for each, with and without hashing.
+    {
+      uint32_t* gfv = gfv_.data();
+      uint8_t* vsp = vs.data();
+      size_t macroFaces = 0;
+      // acc: faceHe(f), to(h), oppFace(h) (< 0: boundary), next(h). A vertex with a boundary halfedge is the
+      // to-vertex of an interior one whose opposite is on the boundary (the opposite of its outgoing boundary
+      // halfedge): locking to-vertices finds them all.
+      auto pass = [&](auto hash, const auto& acc) {
+        for (size_t f = 0; f < nf; ++f) {
+          int32_t h = acc.faceHe(f);
+          const uint8_t lockAll = macro[f] ? 0 : kLocked;
+          macroFaces += macro[f] != 0;
+          for (uint32_t k = 0; k < 3; ++k) {
+            const uint32_t v = uint32_t(acc.to(h));
+            gfv[3 * f + k] = v;
+            if constexpr (decltype(hash)::value) th->corner(v, itc[h]);
+            uint8_t add = kHasFace | lockAll;
+            if (acc.oppFace(h) < 0) add |= kLocked;
+            vsp[v] |= add;
+            h = acc.next(h);
+          }
+        }
+      };
+      struct Raw {
+        const int32_t *he, *fhe;
+        int32_t faceHe(size_t f) const { return fhe[f]; }
+        int32_t to(int32_t h) const { return he[4 * h + 1]; }
+        int32_t oppFace(int32_t h) const { return he[4 * (h ^ 1)]; }
+        int32_t next(int32_t h) const { return he[4 * h + 2]; }
+      };
+      struct Api {
+        const TriMesh& m;
+        int32_t faceHe(size_t f) const { return m.halfedge_handle(FH(int(f))).idx(); }
+        int32_t to(int32_t h) const { return m.to_vertex_handle(HH(h)).idx(); }
+        int32_t oppFace(int32_t h) const { return m.face_handle(m.opposite_halfedge_handle(HH(h))).idx(); }
+        int32_t next(int32_t h) const { return m.next_halfedge_handle(HH(h)).idx(); }
+      };
+      TriConnectivityBuilder::KernelView kv;
+      const bool raw = !opt_.kernelAccessors && TriConnectivityBuilder::kernelView(iom_, kv);
+      if (raw && memo) pass(std::false_type{}, Raw{kv.he, kv.faceHe});
+      else if (raw) pass(std::true_type{}, Raw{kv.he, kv.faceHe});
+      else if (memo) pass(std::false_type{}, Api{iom_});
+      else pass(std::true_type{}, Api{iom_});
+      st_.macroFaces += macroFaces;
     }
     if (!memo) hashes = th->digest(), in_.memoizeTopologyHashes(hashes);
     rec_.inGeometry = hashes.geometry, rec_.inUv = hashes.uv;

@@ -125,6 +125,9 @@ struct Options {
   // Testing aid: copy the untouched components of a canonical input (see simplifyMacroSurfaces) even where the
   // cost heuristic would rebuild them (a closed mesh, most of a mesh touched). Same output either way.
   bool alwaysCopyUntouched = false;
+  // Testing aid: read the input's connectivity through OpenMesh's accessors, as where its kernel does not store
+  // plain records (TriConnectivityBuilder::kernelView), instead of the records themselves. Same output either way.
+  bool kernelAccessors = false;
 };
 
 // Number of filtered channels per face: albedo RGB, specular RGB, coverage, SGGX (6).

@@ -1540,6 +1540,10 @@ Copied expectCopyEqualsRebuild(const Mesh& canonical, double r, const std::strin
     auto b = S::simplifyMacroSurfaces(plain, o, intr, &sb);
     o.alwaysCopyUntouched = true;
     auto c = S::simplifyMacroSurfaces(canonical, o, intr, &sc);
+    // The input pass through OpenMesh's accessors instead of the kernel's plain records: the same record.
+    S::Options acc = o;
+    acc.alwaysCopyUntouched = false, acc.kernelAccessors = true;
+    EXPECT_TRUE(recordBytes(*S::simplifyMacroSurfaces(canonical, acc, intr)) == recordBytes(*a)) << what;
     const std::string label = what + (pl == S::Placement::Qem ? " qem" : " volume");
     EXPECT_GT(sa.collapses, 0u) << label;
     EXPECT_EQ(sb.copiedFaces, 0u) << label;

@@ -56,6 +56,14 @@ class TriConnectivityBuilder {
   // (mark then unspecified): more than `limit` vertices would be marked, or the kernel's layout is not the
   // plain-record one.
   static bool markConnected(const TriMesh& om, uint8_t* mark, size_t limit);
+  // om's connectivity records as plain arrays, read-only: per halfedge h, he[4h .. 4h+3] = its face (-1:
+  // boundary), to-vertex, next and prev halfedges (the two of an edge adjacent: h ^ 1 is the opposite); per face
+  // its halfedge. false (out untouched): OpenMesh's kernel does not store plain records (then use its accessors).
+  struct KernelView {
+    const int32_t* he = nullptr;
+    const int32_t* faceHe = nullptr;
+  };
+  static bool kernelView(const TriMesh& om, KernelView& out);
 
   // Resizes om to (nv, edges, faces) and writes the connectivity (vertex, halfedge and face links). Points and
   // other properties are left as they are (existing vertices keep their points; new elements get defaults).
