@@ -72,6 +72,18 @@ TopologyHashes computeTopologyHashes(const TriMesh& om) {
   const auto* fst = om.property(om.face_status_pph()).data_vector().data();
   const size_t nf = om.n_faces();
   constexpr size_t kAhead = 16;  // the first halfedge (and its UV) of the face kAhead ahead is requested now
+  TriConnectivityBuilder::KernelView kv;
+  if (TriConnectivityBuilder::kernelView(om, kv)) {  // the records as plain arrays (less index arithmetic than below)
+    const int32_t* he = kv.he;
+    const int32_t* fhe = kv.faceHe;
+    for (size_t f = 0; f < nf; ++f) {
+      if (f + kAhead < nf) __builtin_prefetch(he + 4 * fhe[f + kAhead]), __builtin_prefetch(tc + fhe[f + kAhead]);
+      if (fst[f].deleted()) continue;
+      int32_t h = fhe[f];
+      for (int k = 0; k < 3; ++k) th.corner(uint32_t(he[4 * h + 1]), tc[h]), h = he[4 * h + 2];
+    }
+    return th.digest();
+  }
   for (size_t f = 0; f < nf; ++f) {
     if (f + kAhead < nf) {
       const TriMesh::HalfedgeHandle ah = om.halfedge_handle(TriMesh::FaceHandle(int(f + kAhead)));

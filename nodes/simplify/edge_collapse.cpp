@@ -21,7 +21,7 @@
 namespace lodgraph {
 
 namespace {
-constexpr uint32_t kRecordFormat = 2;  // 2: inUv
+constexpr uint32_t kRecordFormat = 3;  // 3: no outCornerSource (always corner k of outFaceSource); 2: inUv
 // Plain 3-vector of the collapse loop. OpenMesh's VectorT (std::array + std::transform/accumulate) left
 // stack round trips in the hot loops at -O2 (perf: ~25% of the loop); these operators evaluate the very
 // same expressions in the same order (a+b componentwise, dot = (x*x' + y*y') + z*z', cross as OpenMesh's
@@ -59,7 +59,7 @@ using EH = TriMesh::EdgeHandle;
 
 size_t CollapseRecord::memoryBytes() const {
   return sizeof(*this) + ops.size() * sizeof(CollapseOp) + entryFace.size() * 4 + entryWeight.size() * 4 +
-         (vertexMap.size() + faceMap.size() + outFaceSource.size() + outCornerSource.size()) * 4 +
+         (vertexMap.size() + faceMap.size() + outFaceSource.size()) * 4 +
          (geometry ? geometry->memoryBytes() : 0) + (plan ? plan->memoryBytes() : 0);
 }
 
@@ -119,7 +119,6 @@ void serializeCollapseRecord(const CollapseRecord& r, ByteWriter& w) {
   w.vec(r.vertexMap);
   w.vec(r.faceMap);
   w.vec(r.outFaceSource);
-  w.vec(r.outCornerSource);
   if (!r.geometry) throw ComputeError("CollapseRecord without geometry cannot be serialized");
   serializeMesh(*r.geometry, w);
 }
@@ -139,12 +138,11 @@ std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& rd) 
   r->vertexMap = rd.vec<int32_t>();
   r->faceMap = rd.vec<int32_t>();
   r->outFaceSource = rd.vec<uint32_t>();
-  r->outCornerSource = rd.vec<uint32_t>();
   r->geometry = deserializeMesh(rd);
   const size_t nvo = r->geometry->om().n_vertices(), nfo = r->geometry->om().n_faces();
   if (r->entryFace.size() != r->entryWeight.size()) throw bad("entry arrays differ in size");
   if (r->vertexMap.size() != r->inVertices || r->faceMap.size() != r->inFaces) throw bad("map sizes");
-  if (r->outFaceSource.size() != nfo || r->outCornerSource.size() != 3 * nfo) throw bad("output face arrays");
+  if (r->outFaceSource.size() != nfo) throw bad("output face arrays");
   for (auto& op : r->ops) {
     if (op.from >= r->inVertices || op.to >= r->inVertices) throw bad("vertex index out of range");
     if (uint64_t(op.first) + op.nL + op.nG > r->entryFace.size()) throw bad("entry range out of bounds");
@@ -157,8 +155,6 @@ std::shared_ptr<const CollapseRecord> deserializeCollapseRecord(ByteReader& rd) 
     if (f < -1 || f >= int64_t(nfo)) throw bad("face map out of range");
   for (auto f : r->outFaceSource)
     if (f >= r->inFaces) throw bad("output face source out of range");
-  for (auto c : r->outCornerSource)
-    if (c >= 3ull * r->inFaces) throw bad("output corner source out of range");
   r->plan = buildReplayPlan(*r);
   return r;
 }
@@ -1304,7 +1300,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
   TriMesh& om = geo->editOm();
   rec->faceMap.assign(nf, -1);
   rec->outFaceSource.resize(nfo);
-  rec->outCornerSource.resize(nfo * 3);
   // Connectivity: exactly what OpenMesh's sequential add_face(c2, c0, c1) over the surviving faces in input
   // order gives (as deserializeMesh: the same edge/halfedge numbering, boundary links and vertex halfedges,
   // which the next level's edge ids depend on), computed by TriConnectivityBuilder (lodgraph/data/connectivity.hpp)
@@ -1345,7 +1340,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     const uint8_t* alive = s.faceAlive_.data();
     int32_t* fmap = rec->faceMap.data();
     uint32_t* ofs = rec->outFaceSource.data();
-    uint32_t* ocs = rec->outCornerSource.data();
     size_t f = 0, copied = 0;
     for (size_t F = 0; F < nf; ++F) {
       if (!alive[F]) continue;
@@ -1364,7 +1358,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
         if (b.halfedgeCount() > uv.size()) uv.resize(std::max(2 * uv.size(), b.halfedgeCount()));
         for (size_t g = F; g < G; ++g, ++f) {
           fmap[g] = int32_t(f), ofs[f] = uint32_t(g);
-          ocs[3 * f] = uint32_t(3 * g), ocs[3 * f + 1] = uint32_t(3 * g + 1), ocs[3 * f + 2] = uint32_t(3 * g + 2);
         }
         std::copy(imac + F, imac + G, mac.data() + (f - (G - F)));
         std::copy(isrc + F, isrc + G, src.data() + (f - (G - F)));
@@ -1387,7 +1380,6 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
         if (he[k] >= made) uv[size_t(he[k] ^ 1)] = OpenMesh::Vec2f(0.f, 0.f);
         uv[size_t(he[k])] = itc[ih.idx()];
         ih = iom.next_halfedge_handle(ih);
-        ocs[3 * f + k] = uint32_t(3 * F + k);
       }
       ++f;
     }
@@ -1427,8 +1419,8 @@ void checkReplayInput(const CollapseRecord& rec, const Mesh& attributed) {
 // The output shares the record geometry's topology (connectivity, positions, corner UVs) and gets its own
 // attribute columns. `ownUVs`: the attributed mesh's corner UVs differ from those the record was computed with
 // (TopologyHashes::uv != rec.inUv, e.g. a UV edit): the output then gets its own topology with the attributed
-// mesh's UVs on its corners (outCornerSource); otherwise the record's corners already hold these very UVs
-// (simplifyMacroSurfaces copied them from the same input corners).
+// mesh's UVs on its corners (corner k of output face f from corner k of input face outFaceSource[f]); otherwise
+// the record's corners already hold these very UVs (simplifyMacroSurfaces copied them from the same input corners).
 std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& attributed, bool ownUVs, Interrupter& intr) {
   std::shared_ptr<const ReplayPlan> built;
   const ReplayPlan& plan = rec.plan ? *rec.plan : *(built = buildReplayPlan(rec));
@@ -1505,12 +1497,10 @@ std::shared_ptr<Mesh> replayUnchecked(const CollapseRecord& rec, const Mesh& att
     OpenMesh::Vec2f* otc = om.property(om.halfedge_texcoords2D_pph()).data_vector().data();
     for (size_t f = 0; f < nfo; ++f) {
       HH oh = om.halfedge_handle(FH(int(f)));
-      const uint32_t* cs = &rec.outCornerSource[3 * f];
+      HH ih = iom.halfedge_handle(FH(int(rec.outFaceSource[f])));  // corner k from corner k
       for (int k = 0; k < 3; ++k) {
-        HH ih = iom.halfedge_handle(FH(int(cs[k] / 3)));  // corner cs[k] % 3 of input face cs[k] / 3
-        for (uint32_t j = cs[k] % 3; j > 0; --j) ih = iom.next_halfedge_handle(ih);
         otc[oh.idx()] = itc[ih.idx()];
-        oh = om.next_halfedge_handle(oh);
+        oh = om.next_halfedge_handle(oh), ih = iom.next_halfedge_handle(ih);
       }
     }
     if (canonical) out->markConnectivityCanonical();

@@ -83,8 +83,8 @@ struct CollapseRecord {
   std::vector<float> entryWeight;
   std::vector<int32_t> vertexMap;         // input vertex -> output vertex (LoD N -> N+1, Sec. 6.2)
   std::vector<int32_t> faceMap;           // input face -> output face, -1 if collapsed
-  std::vector<uint32_t> outFaceSource;    // output face -> input face
-  std::vector<uint32_t> outCornerSource;  // output corner 3f+k -> input corner 3F+k' (k from halfedge_handle)
+  std::vector<uint32_t> outFaceSource;    // output face -> input face; its corner k (from halfedge_handle) is
+                                          // the input face's corner k (the same order)
   std::shared_ptr<const Mesh> geometry;   // simplified geometry, default reflectance, macro/source carried; the
                                           // replay's output shares its topology (Mesh copy-on-write)
   std::shared_ptr<const ReplayPlan> plan;  // derived (buildReplayPlan); null: the replay builds one itself

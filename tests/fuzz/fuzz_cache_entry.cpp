@@ -114,7 +114,6 @@ void writeSeeds(const std::string& dir) {
   rec->vertexMap = {0, 1, 2, 3};
   rec->faceMap = {0, 1};
   rec->outFaceSource = {0, 1};
-  rec->outCornerSource = {0, 1, 2, 3, 4, 5};
   rec->geometry = seedMesh();
   vals.push_back(valueOf<CollapseRecord>(rec));
   auto hits = std::make_shared<VoxelHits>();

@@ -75,8 +75,8 @@ Mesh makeSphere(int levels, double amp = 0.0, double k = 0.0) {
   return buildMesh(pts, tris);
 }
 
-// The halfedge of input corner `src` (= 3F + k: corner k of face F from its halfedge_handle), as
-// CollapseRecord::outCornerSource names corners.
+// The halfedge of input corner `src` (= 3F + k: corner k of face F from its halfedge_handle). Output corner k of
+// face f comes from input corner 3 * outFaceSource[f] + k (CollapseRecord::outFaceSource).
 TriMesh::HalfedgeHandle inputCorner(const TriMesh& om, uint32_t src) {
   auto h = om.halfedge_handle(TriMesh::FaceHandle(int(src / 3)));
   for (uint32_t j = 0; j < src % 3; ++j) h = om.next_halfedge_handle(h);
@@ -1036,9 +1036,12 @@ TEST(Simplify, OutputCornerUVsOnManyHoles) {
     for (auto f : a.faces()) {
       auto h = a.halfedge_handle(f);
       for (int k = 0; k < 3; ++k, h = a.next_halfedge_handle(h)) {
-        const uint32_t src = s.rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+        const uint32_t src = 3 * s.rec->outFaceSource[size_t(f.idx())] + uint32_t(k);
         const auto ih = inputCorner(m.om(), src);
         ASSERT_EQ(a.texcoord2D(h), m.om().texcoord2D(ih)) << "face " << f.idx() << " corner " << k;
+        // The same corner: its vertex is the input corner's, mapped.
+        ASSERT_EQ(a.to_vertex_handle(h).idx(), s.rec->vertexMap[size_t(m.om().to_vertex_handle(ih).idx())])
+            << "face " << f.idx() << " corner " << k;
       }
     }
   }
@@ -1066,7 +1069,7 @@ TEST(Simplify, ReplayOnInputEqualsCheckedReplay) {
     for (auto f : onInput->om().faces()) {
       auto h = onInput->om().halfedge_handle(f);
       for (int k = 0; k < 3; ++k, h = onInput->om().next_halfedge_handle(h)) {
-        const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+        const uint32_t src = 3 * rec->outFaceSource[size_t(f.idx())] + uint32_t(k);
         const auto ih = inputCorner(m.om(), src);
         ASSERT_EQ(onInput->om().texcoord2D(h), m.om().texcoord2D(ih));
       }
@@ -1260,7 +1263,7 @@ TEST(Simplify, ReplaySharesRecordTopologyUnlessUVsDiffer) {
     for (int k = 0; k < 3; ++k, h = eo.next_halfedge_handle(h), g = go.next_halfedge_handle(g)) {
       ASSERT_EQ(eo.to_vertex_handle(h), go.to_vertex_handle(g));
       ASSERT_EQ(eo.point(eo.to_vertex_handle(h)), go.point(go.to_vertex_handle(g)));
-      const uint32_t src = rec->outCornerSource[3 * size_t(f.idx()) + size_t(k)];
+      const uint32_t src = 3 * rec->outFaceSource[size_t(f.idx())] + uint32_t(k);
       const auto ih = inputCorner(uvEdit.om(), src);
       ASSERT_EQ(eo.texcoord2D(h), uvEdit.om().texcoord2D(ih));
       changed += !(eo.texcoord2D(h) == go.texcoord2D(g));
