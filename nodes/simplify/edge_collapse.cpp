@@ -1248,7 +1248,8 @@ std::shared_ptr<CollapseRecord> simplifyMacroSurfaces(const Mesh& in, const Opti
     unsigned bits = 0;  // the OR of every status word (no per-element test), then its deleted bit
     for (size_t v = 0, n = iom.n_vertices(); v < n; ++v) bits |= vst[v].bits();
     for (size_t f = 0, n = iom.n_faces(); f < n; ++f) bits |= fst[f].bits();
-    if (bits & OpenMesh::Attributes::DELETED) throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
+    if (bits & OpenMesh::Attributes::DELETED)
+      throw InputError("Simplify: input mesh has deleted elements (not garbage collected)", in.sourceName);
   }
   if (inlineAttrs && inlineAttrs->size() != iom.n_faces() * kChannels)
     throw ComputeError("simplifyMacroSurfaces: inline attribute array has the wrong size");

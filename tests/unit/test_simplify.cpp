@@ -1109,7 +1109,8 @@ bool samePlan(const ReplayPlan& a, const ReplayPlan& b) {
   if (a.rowFace != b.rowFace || a.entryRow != b.entryRow || a.identity != b.identity) return false;
   if (a.segments.size() != b.segments.size()) return false;
   for (size_t i = 0; i < a.segments.size(); ++i)
-    if (a.segments[i].in != b.segments[i].in || a.segments[i].len != b.segments[i].len || a.segments[i].row != b.segments[i].row)
+    if (a.segments[i].in != b.segments[i].in || a.segments[i].len != b.segments[i].len ||
+        a.segments[i].row != b.segments[i].row)
       return false;
   return true;
 }
