@@ -72,31 +72,16 @@ TopologyHashes computeTopologyHashes(const TriMesh& om) {
   const auto* fst = om.property(om.face_status_pph()).data_vector().data();
   const size_t nf = om.n_faces();
   constexpr size_t kAhead = 16;  // the first halfedge (and its UV) of the face kAhead ahead is requested now
-  TriConnectivityBuilder::KernelView kv;
-  if (TriConnectivityBuilder::kernelView(om, kv)) {  // the records as plain arrays (less index arithmetic than below)
-    const int32_t* he = kv.he;
-    const int32_t* fhe = kv.faceHe;
+  // The kernel's records as plain arrays where it stores them so (cold replay on oak_medium 0.134 -> 0.124 ms).
+  return visitKernel(om, false, [&](const auto& acc) {
     for (size_t f = 0; f < nf; ++f) {
-      if (f + kAhead < nf) __builtin_prefetch(he + 4 * fhe[f + kAhead]), __builtin_prefetch(tc + fhe[f + kAhead]);
+      if (f + kAhead < nf) acc.prefetchFace(f + kAhead), __builtin_prefetch(tc + acc.faceHe(f + kAhead));
       if (fst[f].deleted()) continue;
-      int32_t h = fhe[f];
-      for (int k = 0; k < 3; ++k) th.corner(uint32_t(he[4 * h + 1]), tc[h]), h = he[4 * h + 2];
+      int32_t h = acc.faceHe(f);
+      for (int k = 0; k < 3; ++k) th.corner(uint32_t(acc.to(h)), tc[h]), h = acc.next(h);
     }
     return th.digest();
-  }
-  for (size_t f = 0; f < nf; ++f) {
-    if (f + kAhead < nf) {
-      const TriMesh::HalfedgeHandle ah = om.halfedge_handle(TriMesh::FaceHandle(int(f + kAhead)));
-      __builtin_prefetch(&om.halfedge(ah)), __builtin_prefetch(tc + ah.idx());
-    }
-    if (fst[f].deleted()) continue;
-    TriMesh::HalfedgeHandle he = om.halfedge_handle(TriMesh::FaceHandle(int(f)));
-    for (int k = 0; k < 3; ++k) {
-      th.corner(uint32_t(om.to_vertex_handle(he).idx()), tc[he.idx()]);
-      he = om.next_halfedge_handle(he);
-    }
-  }
-  return th.digest();
+  });
 }
 }  // namespace
 

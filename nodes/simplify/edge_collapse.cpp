@@ -656,13 +656,13 @@ class Simplifier {
     if (!memo) th.emplace(nv, iom_.points(), nf);
     // Plain pointers and locals in the pass: its byte stores (vs) may alias anything, so members and the
     // counter would be reloaded and stored at every corner otherwise. The kernel's records are read as plain
-    // arrays where OpenMesh stores them so (TriConnectivityBuilder::kernelView; 7% of the set-up on oak_medium),
-    // through its accessors otherwise. The pass is instantiated for each, with and without hashing.
+    // arrays where OpenMesh stores them so (visitKernel; 7% of the set-up on oak_medium), through its accessors
+    // otherwise. The pass is instantiated for each, with and without hashing.
     {
       uint32_t* gfv = gfv_.data();
       uint8_t* vsp = vs.data();
       size_t macroFaces = 0;
-      // acc: faceHe(f), to(h), oppFace(h) (< 0: boundary), next(h). A vertex with a boundary halfedge is the
+      // acc: KernelRecords or KernelAccessors (connectivity.hpp). A vertex with a boundary halfedge is the
       // to-vertex of an interior one whose opposite is on the boundary (the opposite of its outgoing boundary
       // halfedge): locking to-vertices finds them all.
       auto pass = [&](auto hash, const auto& acc) {
@@ -681,26 +681,10 @@ class Simplifier {
           }
         }
       };
-      struct Raw {
-        const int32_t *he, *fhe;
-        int32_t faceHe(size_t f) const { return fhe[f]; }
-        int32_t to(int32_t h) const { return he[4 * h + 1]; }
-        int32_t oppFace(int32_t h) const { return he[4 * (h ^ 1)]; }
-        int32_t next(int32_t h) const { return he[4 * h + 2]; }
-      };
-      struct Api {
-        const TriMesh& m;
-        int32_t faceHe(size_t f) const { return m.halfedge_handle(FH(int(f))).idx(); }
-        int32_t to(int32_t h) const { return m.to_vertex_handle(HH(h)).idx(); }
-        int32_t oppFace(int32_t h) const { return m.face_handle(m.opposite_halfedge_handle(HH(h))).idx(); }
-        int32_t next(int32_t h) const { return m.next_halfedge_handle(HH(h)).idx(); }
-      };
-      TriConnectivityBuilder::KernelView kv;
-      const bool raw = !opt_.kernelAccessors && TriConnectivityBuilder::kernelView(iom_, kv);
-      if (raw && memo) pass(std::false_type{}, Raw{kv.he, kv.faceHe});
-      else if (raw) pass(std::true_type{}, Raw{kv.he, kv.faceHe});
-      else if (memo) pass(std::false_type{}, Api{iom_});
-      else pass(std::true_type{}, Api{iom_});
+      visitKernel(iom_, opt_.kernelAccessors, [&](const auto& acc) {
+        if (memo) pass(std::false_type{}, acc);
+        else pass(std::true_type{}, acc);
+      });
       st_.macroFaces += macroFaces;
     }
     if (!memo) hashes = th->digest(), in_.memoizeTopologyHashes(hashes);

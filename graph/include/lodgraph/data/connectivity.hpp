@@ -107,4 +107,36 @@ class TriConnectivityBuilder {
   int32_t mapHe(int32_t h) const;     // a src halfedge of a copied run -> its output halfedge, -1: not copied
 };
 
+// Read access to a TriMesh's face walks through one interface, two ways (ids as ints): KernelRecords reads the
+// kernel's records as plain arrays (TriConnectivityBuilder::kernelView), KernelAccessors goes through OpenMesh's
+// accessors. faceHe(f): the face's halfedge; to(h): its to-vertex; oppFace(h): the opposite halfedge's face (< 0:
+// boundary); next(h); prefetchFace(f): requests the lines of the face's first halfedge (a walk ahead).
+struct KernelRecords {
+  const int32_t* he;
+  const int32_t* fhe;
+  int32_t faceHe(size_t f) const { return fhe[f]; }
+  int32_t to(int32_t h) const { return he[4 * h + 1]; }
+  int32_t oppFace(int32_t h) const { return he[4 * (h ^ 1)]; }
+  int32_t next(int32_t h) const { return he[4 * h + 2]; }
+  void prefetchFace(size_t f) const { __builtin_prefetch(he + 4 * fhe[f]); }
+};
+struct KernelAccessors {
+  const TriMesh& m;
+  int32_t faceHe(size_t f) const { return m.halfedge_handle(TriMesh::FaceHandle(int(f))).idx(); }
+  int32_t to(int32_t h) const { return m.to_vertex_handle(TriMesh::HalfedgeHandle(h)).idx(); }
+  int32_t oppFace(int32_t h) const {
+    return m.face_handle(m.opposite_halfedge_handle(TriMesh::HalfedgeHandle(h))).idx();
+  }
+  int32_t next(int32_t h) const { return m.next_halfedge_handle(TriMesh::HalfedgeHandle(h)).idx(); }
+  void prefetchFace(size_t f) const { __builtin_prefetch(&m.halfedge(TriMesh::HalfedgeHandle(faceHe(f)))); }
+};
+// fn(KernelRecords{...}) where the kernel stores plain records and `accessors` is false, else
+// fn(KernelAccessors{om}): one walk, instantiated for each.
+template <class Fn>
+decltype(auto) visitKernel(const TriMesh& om, bool accessors, Fn&& fn) {
+  TriConnectivityBuilder::KernelView kv;
+  if (!accessors && TriConnectivityBuilder::kernelView(om, kv)) return fn(KernelRecords{kv.he, kv.faceHe});
+  return fn(KernelAccessors{om});
+}
+
 }  // namespace lodgraph
