@@ -141,11 +141,12 @@ bool kernelLayoutMatches() {
 }  // namespace
 
 bool TriConnectivityBuilder::beginCopy(const TriMesh& src) {
-  if (!kernelLayoutMatches()) return false;
+  KernelView kv;
+  if (!kernelView(src, kv)) return false;
   srcVertices_ = src.n_vertices(), srcEdges_ = src.n_edges(), srcFaces_ = src.n_faces();
-  srcHe_ = srcEdges_ ? reinterpret_cast<const He*>(&src.edge(TriMesh::EdgeHandle(0))) : nullptr;
-  srcVHe_ = srcVertices_ ? reinterpret_cast<const int32_t*>(&src.vertex(VH(0))) : nullptr;
-  srcFHe_ = srcFaces_ ? reinterpret_cast<const int32_t*>(&src.face(FH(0))) : nullptr;
+  srcHe_ = reinterpret_cast<const He*>(kv.he);  // He is the record layout kernelView checked
+  srcVHe_ = kv.vertexHe;
+  srcFHe_ = kv.faceHe;
   srcUv_ = src.htexcoords2D();
   runs_.clear();
   return true;
@@ -229,15 +230,17 @@ bool TriConnectivityBuilder::kernelView(const TriMesh& om, KernelView& out) {
   if (!kernelLayoutMatches()) return false;
   out.he = om.n_edges() ? reinterpret_cast<const int32_t*>(&om.edge(TriMesh::EdgeHandle(0))) : nullptr;
   out.faceHe = om.n_faces() ? reinterpret_cast<const int32_t*>(&om.face(FH(0))) : nullptr;
+  out.vertexHe = om.n_vertices() ? reinterpret_cast<const int32_t*>(&om.vertex(VH(0))) : nullptr;
   return true;
 }
 
 bool TriConnectivityBuilder::markConnected(const TriMesh& om, uint8_t* mark, size_t limit) {
-  if (!kernelLayoutMatches()) return false;
+  KernelView kv;
+  if (!kernelView(om, kv)) return false;
   const size_t nv = om.n_vertices();
   if (!nv || !om.n_edges()) return true;
-  const He* he = reinterpret_cast<const He*>(&om.edge(TriMesh::EdgeHandle(0)));
-  const int32_t* vhe = reinterpret_cast<const int32_t*>(&om.vertex(VH(0)));
+  const He* he = reinterpret_cast<const He*>(kv.he);
+  const int32_t* vhe = kv.vertexHe;
   // 1: a seed not walked yet; 2: walked or queued (so each vertex is walked once); set to 1 at the end.
   std::vector<int32_t> stack;
   size_t marked = 0;

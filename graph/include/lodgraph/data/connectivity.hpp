@@ -58,10 +58,12 @@ class TriConnectivityBuilder {
   static bool markConnected(const TriMesh& om, uint8_t* mark, size_t limit);
   // om's connectivity records as plain arrays, read-only: per halfedge h, he[4h .. 4h+3] = its face (-1:
   // boundary), to-vertex, next and prev halfedges (the two of an edge adjacent: h ^ 1 is the opposite); per face
-  // its halfedge. false (out untouched): OpenMesh's kernel does not store plain records (then use its accessors).
+  // and per vertex its halfedge (null where there are none). false (out untouched): OpenMesh's kernel does not
+  // store plain records (then use its accessors). The one place the kernel's memory is reinterpreted.
   struct KernelView {
     const int32_t* he = nullptr;
     const int32_t* faceHe = nullptr;
+    const int32_t* vertexHe = nullptr;
   };
   static bool kernelView(const TriMesh& om, KernelView& out);
 
