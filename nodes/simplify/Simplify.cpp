@@ -16,7 +16,7 @@ NodeType makeSimplifyNodeType() {
   registerCollapseRecordType();
   NodeType t;
   t.name = "Simplify";
-  t.version = 7;  // 7: record without outCornerSource (format 3); 6: volume placement re-evaluates a rejected edge when re-queueing it (different collapse order); 5: volume sums from per-face vector areas (placements differ by round-off), length pre-check on re-queue (stats); 4: record carries the input's corner-UV hash (inUv); 3: tie break by first corner in face order (was the kernel edge index); 2: compact structure
+  t.version = 8;  // 8: heap keys rounded to float (costs within 1e-7 relative order by edge id: a different collapse order on some meshes); 7: record without outCornerSource (format 3); 6: volume placement re-evaluates a rejected edge when re-queueing it (different collapse order); 5: volume sums from per-face vector areas (placements differ by round-off), length pre-check on re-queue (stats); 4: record carries the input's corner-UV hash (inUv); 3: tie break by first corner in face order (was the kernel edge index); 2: compact structure
   t.category = "mesh";
   t.doc =
       "Macro-surface simplification by edge collapse (Loubet & Neyret 2017, Sec. 4.1), resolution-based: collapses "

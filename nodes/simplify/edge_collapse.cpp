@@ -341,12 +341,14 @@ struct Sym3Solver {
   }
 };
 
-// Indexed 4-ary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
+// Indexed 8-ary min-heap of edge ids keyed by (cost, edge id): keys are updated in place (no stale
 // entries); ties are broken by the edge id, so the order is a strict total order (deterministic, and
-// independent of the heap's arity or layout). 4-ary: half the levels of a binary heap, and the 4
-// children of a node (16 bytes each) share one cache line. Costs are finite and >= 0 (QEM, max(q, 0)), so
-// an item orders as one unsigned 128-bit integer: the cost's IEEE bits (monotone for non-negative doubles; -0
-// is stored as +0, equal to it) above the edge id, compared without branches.
+// independent of the heap's arity or layout). An item is one 64-bit integer: the cost rounded to single
+// precision (its IEEE bits: monotone for non-negative floats; -0 is stored as +0, equal to it) above the edge
+// id, so costs within a float's rounding (7 digits) order by edge id, compared as plain integers. 8-ary: the 8
+// children of a node share one cache line, a third of the levels of a binary heap; the items of a 4,000-edge
+// heap (oak_medium's) fit in L1 (its loop: 1.10 -> 1.04 ms against 16-byte double-keyed items, 4-ary).
+// The cost itself (exact) is the caller's (EdgeState::cost): only the order uses the rounded key.
 class EdgeHeap {
  public:
   // linear: the reference queue of Options::linearQueue (items unordered, the minimum found by a scan).
@@ -359,7 +361,8 @@ class EdgeHeap {
     for (size_t i = 1; i < h_.size(); ++i) m = h_[i] < m ? h_[i] : m;
     return uint32_t(m);
   }
-  double key(uint32_t e) const { return costOf(h_[pos_[e]]); }
+  // Whether e (in the heap) is queued at the key cost k rounds to.
+  bool hasKey(uint32_t e, double k) const { return h_[pos_[e]] == item(k, e); }
   bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
   void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
   // The item of e (after prefetch(e) had time to land): set(e) then does not wait on it.
@@ -370,7 +373,7 @@ class EdgeHeap {
   void append(uint32_t e, double k) { pos_[e] = uint32_t(h_.size()), h_.push_back(item(k, e)); }
   void heapify() {
     if (linear_) return;
-    for (size_t i = h_.size() / 4 + 1; i-- > 0;)
+    for (size_t i = h_.size() / kArity + 1; i-- > 0;)
       if (i < h_.size()) down(uint32_t(i));
   }
   void set(uint32_t e, double k) {
@@ -400,24 +403,19 @@ class EdgeHeap {
   }
 
  private:
-  using Item = unsigned __int128;  // cost bits << 64 | edge id
-  static constexpr uint32_t kAbsent = 0xffffffffu;
+  using Item = uint64_t;  // float cost bits << 32 | edge id
+  static constexpr uint32_t kAbsent = 0xffffffffu, kArity = 8;
   static Item item(double k, uint32_t e) {
-    uint64_t bits;
-    k += 0.0;  // -0 -> +0
-    std::memcpy(&bits, &k, 8);
-    return Item(bits) << 64 | e;
+    const float f = float(k) + 0.f;  // -0 -> +0; beyond FLT_MAX: inf, still above every finite key
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    return Item(bits) << 32 | e;
   }
-  static double costOf(Item x) {
-    const uint64_t bits = uint64_t(x >> 64);
-    double k;
-    std::memcpy(&k, &bits, 8);
-    return k;
-  }
+  static Item min(Item a, Item b) { return b < a ? b : a; }  // by value: a select, not a chain of loads
   void up(uint32_t i) {
     const Item x = h_[i];
     while (i > 0) {
-      const uint32_t p = (i - 1) / 4;
+      const uint32_t p = (i - 1) / kArity;
       const Item hp = h_[p];
       if (!(x < hp)) break;
       h_[i] = hp, pos_[uint32_t(hp)] = i, i = p;
@@ -428,40 +426,41 @@ class EdgeHeap {
     const Item x = h_[i];
     const uint32_t n = uint32_t(h_.size());
     for (;;) {
-      const uint32_t c0 = 4 * i + 1;
+      const uint32_t c0 = kArity * i + 1;
       if (c0 >= n) break;
-      const Item* ch = h_.children(i);  // items c0 .. c0 + 3: one line
-      uint32_t c = 0;
-      Item m = ch[0];
-      if (c0 + 4 <= n) {  // all four (the common case): three branch-free selections
-        const uint32_t c01 = ch[1] < ch[0] ? 1 : 0, c23 = ch[3] < ch[2] ? 3 : 2;
-        c = ch[c23] < ch[c01] ? c23 : c01;
-        m = ch[c];
+      const Item* ch = h_.children(i);  // items c0 .. c0 + 7: one line
+      Item m;
+      if (c0 + kArity <= n) {  // all eight (the common case): a branch-free tournament on the items themselves
+        Item v[kArity];
+        std::memcpy(v, ch, sizeof v);
+        const Item m01 = min(v[0], v[1]), m23 = min(v[2], v[3]), m45 = min(v[4], v[5]), m67 = min(v[6], v[7]);
+        m = min(min(m01, m23), min(m45, m67));
       } else {
-        for (uint32_t j = 1; c0 + j < n; ++j)
-          if (ch[j] < m) m = ch[j], c = j;
+        m = ch[0];
+        for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
       }
       if (!(m < x)) break;
-      h_[i] = m, pos_[uint32_t(m)] = i, i = c0 + c;
+      const uint32_t c = pos_[uint32_t(m)];  // the item names its edge, whose slot is its position
+      h_[i] = m, pos_[uint32_t(m)] = i, i = c;
     }
     h_[i] = x, pos_[uint32_t(x)] = i;
   }
-  // Items at offset 3 of a 64-byte line: the children 4i+1..4i+4 of any node i then fill line i + 1.
+  // Items at offset 7 of a 64-byte line: the children 8i+1..8i+8 of any node i then fill line i + 1.
   struct alignas(64) Line {
-    Item it[4];
+    Item it[kArity];
   };
   class Storage {
    public:
     void clear() { n_ = 0; }
-    void reserve(size_t n) { lines_.reserve((n + 3) / 4 + 1); }
+    void reserve(size_t n) { lines_.reserve((n + kArity - 1) / kArity + 1); }
     size_t size() const { return n_; }
     bool empty() const { return n_ == 0; }
-    Item& operator[](size_t i) { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
-    const Item& operator[](size_t i) const { return lines_[(i + 3) >> 2].it[(i + 3) & 3]; }
+    Item& operator[](size_t i) { return lines_[(i + kArity - 1) / kArity].it[(i + kArity - 1) % kArity]; }
+    const Item& operator[](size_t i) const { return lines_[(i + kArity - 1) / kArity].it[(i + kArity - 1) % kArity]; }
     const Item* children(size_t i) const { return lines_[i + 1].it; }
     Item& back() { return (*this)[n_ - 1]; }
     void push_back(const Item& x) {
-      if (((n_ + 3) >> 2) >= lines_.size()) lines_.emplace_back();
+      if ((n_ + kArity - 1) / kArity >= lines_.size()) lines_.emplace_back();
       (*this)[n_++] = x;
     }
     void pop_back() { --n_; }
@@ -575,13 +574,13 @@ class Simplifier {
           heap_.remove(e);
           continue;
         }
-        if (c != heap_.key(e)) {
+        if (!heap_.hasKey(e, c)) {
           heap_.set(e, c);
           if (heap_.top() != e) continue;
           ++st_.heapPops;  // still the minimum: taken now, as the next pop would (the same count)
         }
       }
-      const double cost = heap_.key(e);
+      const double cost = es_[e].cost;  // the exact cost its key rounds (evalEdge keeps them in step)
       heap_.remove(e);
       // The next top (usually still the top after this collapse): its data is requested in three steps while
       // this collapse runs (edge here, its halfedge's face in tryCollapse, then its endpoints' data), each step's

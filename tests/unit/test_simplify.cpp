@@ -779,7 +779,7 @@ TEST(Simplify, NoLegalCollapseLeftOnFlatGrid) {
     }
 }
 
-// The 4-ary heap against a reference queue that finds the minimum (cost, edge id) by a linear scan: the same
+// The 8-ary heap against a reference queue that finds the minimum (cost, edge id) by a linear scan: the same
 // collapses in the same order, so the same record bytes. The flat grid has exact cost ties (zero QEM cost on the
 // plane), so the tie break by edge id is exercised too.
 TEST(Simplify, HeapEqualsLinearScanQueue) {
