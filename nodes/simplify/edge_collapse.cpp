@@ -483,7 +483,9 @@ class EdgeHeap {
 // (kept for the faces a collapse moves, from the flip test's new normals), no walk of the fan's positions.
 
 // Compact indexed triangle structure of the collapse loop (replaces OpenMesh's circulators and collapse machinery,
-// which dominated the profile). Halfedge he = 3f+k of face f points to corner k (fv[he]) and comes from corner k+2
+// which dominated the profile). Halfedge he = 4f+k (k < 3; slot 3 unused: the face and the next/previous
+// corner are a shift and a mask, not a division by 3, which was a tenth of the loop's profile) of face f points to
+// corner k (fv[he]) and comes from corner k+2
 // (the corner order of the input's halfedge_handle(f), so output corners keep the input's order); opp[he] is the
 // opposite halfedge or kNone (mesh boundary). It holds the active region only (free vertices, their neighbours, the
 // faces touching them), with local face ids in input order, vertex ids in order of first use by those faces. Edge ids
@@ -491,14 +493,16 @@ class EdgeHeap {
 // that corner's halfedge represents the edge: the tie break and the collapse direction then depend only on the face
 // list, not on how the input kernel numbered its edges (a mesh read from a file and the same mesh loaded from the
 // cache, whose edge numbering differs, give the same bytes). A collapse merges two pairs of edges and the edge
-// incident to `to` keeps its id. Vertex -> corner lists (its corners 3f + k in its faces, a pool with per-vertex capacity)
+// incident to `to` keeps its id. Vertex -> corner lists (its corners 4f + k in its faces, a pool with per-vertex capacity)
 // make one-rings of non-manifold (locked) vertices enumerable too; a corner id is the halfedge entering the
 // vertex in that face, so a walk of the one-ring reads no face's corners to find the vertex among them.
 constexpr uint32_t kNone = 0xffffffffu;
-inline uint32_t nxt(uint32_t h) { return h % 3 == 2 ? h - 2 : h + 1; }
-inline uint32_t prv(uint32_t h) { return h % 3 == 0 ? h + 2 : h - 1; }
+inline uint32_t nxt(uint32_t h) { return (h & 3) == 2 ? h - 2 : h + 1; }
+inline uint32_t prv(uint32_t h) { return (h & 3) == 0 ? h + 2 : h - 1; }
+inline uint32_t faceOf(uint32_t h) { return h >> 2; }
+inline uint32_t cornerOf(size_t f, uint32_t k) { return uint32_t(4 * f + k); }
 
-class VertexCorners {  // per vertex: its corners 3f + k (see above)
+class VertexCorners {  // per vertex: its corners 4f + k (see above)
  public:
   void init(const std::vector<uint32_t>& count) {
     const size_t n = count.size();
@@ -528,7 +532,7 @@ class VertexCorners {  // per vertex: its corners 3f + k (see above)
     uint32_t* d = pool_.data() + s.off;
     const uint32_t n = s.cnt;
     for (uint32_t i = 0; i < n; ++i)
-      if (d[i] / 3 == f) {
+      if (faceOf(d[i]) == f) {
         std::copy(d + i + 1, d + n, d + i);
         --s.cnt;
         return;
@@ -714,13 +718,13 @@ class Simplifier {
     // edge with no V1 endpoint, never queried), edges numbered by their first corner in face order.
     // One walk of the input halfedges: the second corner met on an edge is the opposite of the first (an
     // OpenMesh edge has at most two faces); an edge met once is a boundary or has its other face outside F1.
-    fv_.resize(3 * nfl), opp_.assign(3 * nfl, kNone), edgeOf_.resize(3 * nfl);
+    fv_.resize(4 * nfl), opp_.assign(4 * nfl, kNone), edgeOf_.resize(4 * nfl);
     std::vector<uint32_t> eLocal(ne, kNone), count(nl, 0);
     heOf_.clear(), heOf_.reserve(3 * nfl / 2 + 16);
     for (size_t lf = 0; lf < nfl; ++lf) {
       HH h = iom_.halfedge_handle(FH(int(gF_[lf])));
       for (uint32_t k = 0; k < 3; ++k) {
-        const uint32_t he = uint32_t(3 * lf + k), v = vLocal_[gfv_[3 * size_t(gF_[lf]) + k]];
+        const uint32_t he = cornerOf(lf, k), v = vLocal_[gfv_[3 * size_t(gF_[lf]) + k]];
         fv_[he] = v, ++count[v];
         uint32_t& le = eLocal[uint32_t(h.idx()) >> 1];
         if (le == kNone) {  // edges ranked by their first corner in face order (see above), which represents it
@@ -736,7 +740,7 @@ class Simplifier {
     const uint32_t nel = uint32_t(heOf_.size());
     vf_.init(count);
     for (uint32_t f = 0; f < nfl; ++f)
-      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[3 * f + k], 3 * f + k);
+      for (uint32_t k = 0; k < 3; ++k) vf_.add(fv_[cornerOf(f, k)], cornerOf(f, k));
     mark_.assign(nl, 0);
     P_.resize(nl);
     locked_.resize(nl);
@@ -749,7 +753,7 @@ class Simplifier {
     const bool vol = opt_.placement == Placement::Volume;
     if (vol) N_.resize(nfl);
     for (size_t fi = 0; fi < nfl; ++fi) {
-      const uint32_t* c = &fv_[3 * fi];
+      const uint32_t* c = &fv_[cornerOf(fi, 0)];
       const uint32_t a = c[0], b = c[1], cc = c[2];
       if (vol) N_[fi] = cross(P(b) - P(a), P(cc) - P(a));
       if (!macro[gF_[fi]]) continue;
@@ -789,7 +793,7 @@ class Simplifier {
         faceAlive_[F] = 0;
         continue;
       }
-      for (uint32_t k = 0; k < 3; ++k) gfv_[3 * size_t(F) + k] = gV_[fv_[3 * lf + k]];
+      for (uint32_t k = 0; k < 3; ++k) gfv_[3 * size_t(F) + k] = gV_[fv_[cornerOf(lf, k)]];
     }
   }
 
@@ -809,7 +813,7 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const Vec3& nf = N_[fs[i] / 3];
+      const Vec3& nf = N_[faceOf(fs[i])];
       X0 += nf[0], X1 += nf[1], X2 += nf[2];
     }
     vsum_[v] = Vec3(X0, X1, X2);
@@ -934,7 +938,7 @@ class Simplifier {
     const uint32_t n = vf_.size(v);
     const uint32_t* fs = vf_.data(v);
     for (uint32_t i = 0; i < n; ++i) {
-      const uint32_t* c = &fv_[3 * size_t(fs[i] / 3)];
+      const uint32_t* c = &fv_[cornerOf(faceOf(fs[i]), 0)];
       if ((c[0] == u || c[1] == u || c[2] == u) && (c[0] == w || c[1] == w || c[2] == w)) return true;
     }
     return false;
@@ -984,7 +988,7 @@ class Simplifier {
     const Vec3 p = es_[e].pos;
     if ((P(from) - P(to)).sqrnorm() > r2_) return ownTooLong_ = true, ++st_.rejectedLength, false;
     if (cost > maxErr2_ * (quad_[from].area + quad_[to].area)) return ++st_.rejectedError, false;
-    const uint32_t fl = h / 3, fr = opp_[h] / 3;
+    const uint32_t fl = faceOf(h), fr = faceOf(opp_[h]);
     // Lengths first (the common rejection, and cheap; the very test queue() applies), then flips.
     if (!lengthsLegal(e)) return ++st_.rejectedLength, false;
     faces_.clear(), aBefore_.clear(), aAfter_.clear(), nNew_.clear();
@@ -1000,7 +1004,7 @@ class Simplifier {
       const uint32_t n = vf_.size(v);
       const uint32_t* fs = vf_.data(v);
       for (uint32_t i = 0; i < n; ++i) {
-        const uint32_t hin = fs[i], f = hin / 3;
+        const uint32_t hin = fs[i], f = faceOf(hin);
         if (f == fl || f == fr) continue;
         const Vec3 pb = P(fv_[nxt(hin)]), pc = P(fv_[prv(hin)]);
         const Vec3 nOld = cross(pb - pv, pc - pv), nNew = cross(pb - p, pc - p);
@@ -1076,7 +1080,7 @@ class Simplifier {
       for (const auto& rn : ring_) {
         const uint32_t n = rn.second, cnt = vf_.size(n);
         const uint32_t* fs = vf_.data(n);
-        for (uint32_t i = 0; i < cnt; ++i) __builtin_prefetch(&N_[fs[i] / 3]);
+        for (uint32_t i = 0; i < cnt; ++i) __builtin_prefetch(&N_[faceOf(fs[i])]);
       }
     for (const auto& [k, n] : ring_) {
       ef_[k] &= uint8_t(~(kRejMask | kDirty));
@@ -1136,7 +1140,7 @@ class Simplifier {
   void collapse(uint32_t h) {
     const uint32_t ho = opp_[h];
     const uint32_t from = fv_[prv(h)], to = fv_[h];
-    const uint32_t fl = h / 3, fr = ho / 3;
+    const uint32_t fl = faceOf(h), fr = faceOf(ho);
     const uint32_t hn = nxt(h), hp = prv(h), hon = nxt(ho), hop = prv(ho);
     const uint32_t xl = fv_[hn], xr = fv_[hon];
     auto merge = [&](uint32_t keepHe, uint32_t dropHe) {
@@ -1157,7 +1161,7 @@ class Simplifier {
     vf_.removeFace(to, fl), vf_.removeFace(to, fr), vf_.removeFace(xl, fl), vf_.removeFace(xr, fr);
     tmp_.assign(vf_.data(from), vf_.data(from) + vf_.size(from));
     for (uint32_t c : tmp_) {  // from's corners become to's (same corner of the same face)
-      if (c / 3 == fl || c / 3 == fr) continue;
+      if (faceOf(c) == fl || faceOf(c) == fr) continue;
       fv_[c] = to;
       vf_.add(to, c);
     }
@@ -1165,7 +1169,7 @@ class Simplifier {
   }
 
   double faceArea(uint32_t f) const {
-    const uint32_t* c = &fv_[3 * size_t(f)];
+    const uint32_t* c = &fv_[cornerOf(f, 0)];
     const Vec3 &a = P(c[0]), &b = P(c[1]), &cc = P(c[2]);
     return 0.5 * cross(b - a, cc - a).norm();
   }
@@ -1183,7 +1187,7 @@ class Simplifier {
   // Active region (local ids, see init()): local -> input vertex / face, input vertex -> local (kNone: outside).
   std::vector<uint32_t> gV_, gF_, vLocal_;
   std::vector<Vec3> P_;       // current positions
-  std::vector<uint32_t> fv_;  // halfedge/corner 3f+k -> vertex
+  std::vector<uint32_t> fv_;  // halfedge/corner 4f+k -> vertex
   std::vector<int32_t> parentL_;
   std::vector<uint8_t> faceAliveL_;
   std::vector<uint32_t> opp_, edgeOf_, heOf_;
