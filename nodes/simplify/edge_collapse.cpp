@@ -398,8 +398,8 @@ class EdgeHeap {
     if (i == h_.size()) return;
     h_[i] = last, pos_[uint32_t(last)] = i;
     if (linear_) return;
-    up(i);
-    down(pos_[uint32_t(last)]);
+    if (i > 0 && last < h_[(i - 1) / kArity]) return up(i);
+    downToLeaf(i);
   }
 
  private:
@@ -442,6 +442,37 @@ class EdgeHeap {
       if (!(m < x)) break;
       const uint32_t c = pos_[uint32_t(m)];  // the item names its edge, whose slot is its position
       h_[i] = m, pos_[uint32_t(m)] = i, i = c;
+    }
+    h_[i] = x, pos_[uint32_t(x)] = i;
+  }
+  // down(i) for an item that most likely belongs near the leaves (the last one, moved into a hole): the hole goes
+  // down to a leaf along the smaller children without comparing them to x (no data-dependent exit), then x goes
+  // up from there (Floyd's bottom-up sift, usually no step).
+  void downToLeaf(uint32_t i) {
+    const Item x = h_[i];
+    const uint32_t n = uint32_t(h_.size()), top = i;
+    for (;;) {
+      const uint32_t c0 = kArity * i + 1;
+      if (c0 >= n) break;
+      const Item* ch = h_.children(i);
+      Item m;
+      if (c0 + kArity <= n) {
+        Item v[kArity];
+        std::memcpy(v, ch, sizeof v);
+        const Item m01 = min(v[0], v[1]), m23 = min(v[2], v[3]), m45 = min(v[4], v[5]), m67 = min(v[6], v[7]);
+        m = min(min(m01, m23), min(m45, m67));
+      } else {
+        m = ch[0];
+        for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
+      }
+      const uint32_t c = pos_[uint32_t(m)];
+      h_[i] = m, pos_[uint32_t(m)] = i, i = c;
+    }
+    while (i > top) {
+      const uint32_t p = (i - 1) / kArity;
+      const Item hp = h_[p];
+      if (!(x < hp)) break;
+      h_[i] = hp, pos_[uint32_t(hp)] = i, i = p;
     }
     h_[i] = x, pos_[uint32_t(x)] = i;
   }
