@@ -155,10 +155,12 @@ bool TriConnectivityBuilder::beginCopy(const TriMesh& src) {
 bool TriConnectivityBuilder::copyRun(int32_t F, int32_t G) {
   if (F < 0 || G <= F || size_t(G) > srcFaces_) return false;
   // The src edges the run's faces created: their even halfedges, consecutive in a canonical src.
+  // A face's three halfedges from one record: its halfedge's next and prev (a triangle), no chain of loads.
   int32_t lo = INT32_MAX, hi = -1, count = 0;
   for (int32_t g = F; g < G; ++g) {
-    int32_t h = srcFHe_[g];
-    for (int k = 0; k < 3; ++k, h = srcHe_[h].next)
+    const int32_t h0 = srcFHe_[g];
+    const int32_t hs[3] = {h0, srcHe_[h0].next, srcHe_[h0].prev};
+    for (const int32_t h : hs)
       if (!(h & 1)) lo = std::min(lo, h >> 1), hi = std::max(hi, h >> 1), ++count;
   }
   if (count == 0) lo = runs_.empty() ? 0 : runs_.back().E1, hi = lo - 1;  // empty, in order

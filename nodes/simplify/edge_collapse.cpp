@@ -412,6 +412,15 @@ class EdgeHeap {
     return Item(bits) << 32 | e;
   }
   static Item min(Item a, Item b) { return b < a ? b : a; }  // by value: a select, not a chain of loads
+  // The least of 8 items as a tournament, depth 3 (the empty asm statements keep the compiler from re-associating
+  // it into a chain of 7 dependent selects, which it did: twice the latency of a sift step).
+  static Item min8(const Item* c) {
+    Item m01 = min(c[0], c[1]), m23 = min(c[2], c[3]), m45 = min(c[4], c[5]), m67 = min(c[6], c[7]);
+    asm("" : "+r"(m01), "+r"(m23), "+r"(m45), "+r"(m67));
+    Item m03 = min(m01, m23), m47 = min(m45, m67);
+    asm("" : "+r"(m03), "+r"(m47));
+    return min(m03, m47);
+  }
   void up(uint32_t i) {
     const Item x = h_[i];
     while (i > 0) {
@@ -431,10 +440,7 @@ class EdgeHeap {
       const Item* ch = h_.children(i);  // items c0 .. c0 + 7: one line
       Item m;
       if (c0 + kArity <= n) {  // all eight (the common case): a branch-free tournament on the items themselves
-        Item v[kArity];
-        std::memcpy(v, ch, sizeof v);
-        const Item m01 = min(v[0], v[1]), m23 = min(v[2], v[3]), m45 = min(v[4], v[5]), m67 = min(v[6], v[7]);
-        m = min(min(m01, m23), min(m45, m67));
+        m = min8(ch);
       } else {
         m = ch[0];
         for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
@@ -457,10 +463,7 @@ class EdgeHeap {
       const Item* ch = h_.children(i);
       Item m;
       if (c0 + kArity <= n) {
-        Item v[kArity];
-        std::memcpy(v, ch, sizeof v);
-        const Item m01 = min(v[0], v[1]), m23 = min(v[2], v[3]), m45 = min(v[4], v[5]), m67 = min(v[6], v[7]);
-        m = min(min(m01, m23), min(m45, m67));
+        m = min8(ch);
       } else {
         m = ch[0];
         for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
