@@ -7,6 +7,9 @@
 #include <cstring>
 #include <type_traits>
 #include <utility>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace lodgraph {
 
@@ -188,28 +191,68 @@ bool TriConnectivityBuilder::finishCopy(const int32_t* vertexMap, const int32_t*
   bool ok = true;
   for (const Run& r : runs_) {
     // Within the run every reference is shifted by the run's offsets; a reference outside it (the component has
-    // faces in other runs) is looked up, off the common path (unsigned range tests, one rarely taken branch: 17%
-    // less time in this loop than per-field selects with the lookups inline, oak_medium).
+    // faces in other runs) is looked up, off the common path (unsigned range tests, one rarely taken branch).
     const int32_t h0 = 2 * r.E0, h1 = 2 * r.E1, dh = 2 * (r.e - r.E0), df = r.f - r.F;
     const uint32_t nh = uint32_t(h1 - h0), nfr = uint32_t(r.G - r.F);
     const He* src = srcHe_ + h0;
     He* out = he_.data() + (h0 + dh);
     const OpenMesh::Vec2f* suv = srcUv_ + h0;
     OpenMesh::Vec2f* ouv = uv + (h0 + dh);
-    for (uint32_t i = 0; i < nh; ++i) {
+    // A record outside the common case (a reference out of the run): looked up, off the fast path.
+    auto slow = [&](const He& s, He& o) {
+      if (s.face >= 0 && uint32_t(s.face - r.F) >= nfr) o.face = faceMap[s.face];
+      if (uint32_t(s.next - h0) >= nh) o.next = mapHe(s.next);
+      if (uint32_t(s.prev - h0) >= nh) o.prev = mapHe(s.prev);
+      ok &= (o.next | o.prev) >= 0 && (s.face < 0 || o.face >= 0);
+    };
+    uint32_t i = 0;
+    int32_t toBits = 0;  // OR of the mapped to-vertices: negative if one was removed
+#if defined(__SSE2__)
+    // SSE2: a record is one vector (face, to, next, prev), shifted by (df, -, dh, dh); a boundary face (-1) stays -1
+    // (OR with the all-ones lane) and the to-vertex is looked up and stored over the shifted one. The range tests
+    // (signed compares of the offsets with the sign bit flipped: unsigned x - lo < n) are tested per pair of
+    // records; a reference out of the run is looked up (slow, rarely taken). UVs two at a time, (0, 0) on boundary
+    // halfedges. The rest of Simplify on oak_medium (output mesh, maps, plan): 0.42 -> 0.365 ms against the scalar
+    // loop (the tail below).
+    {
+      const __m128i sign = _mm_set1_epi32(INT32_MIN), zero = _mm_setzero_si128();
+      const __m128i base = _mm_setr_epi32(r.F, 0, h0, h0);
+      const __m128i lim = _mm_xor_si128(_mm_setr_epi32(int32_t(nfr), 0, int32_t(nh), int32_t(nh)), sign);
+      const __m128i add = _mm_setr_epi32(df, 0, dh, dh);
+      const __m128i lane0 = _mm_setr_epi32(-1, 0, 0, 0), tested = _mm_setr_epi32(-1, 0, -1, -1);
+      int32_t bits = 0;
+      for (; i + 2 <= nh; i += 2) {
+        const __m128i s0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + i));
+        const __m128i s1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(src + i + 1));
+        const __m128i n0 = _mm_cmplt_epi32(s0, zero), n1 = _mm_cmplt_epi32(s1, zero);  // lane 0: face < 0
+        const __m128i f0 = _mm_and_si128(n0, lane0), f1 = _mm_and_si128(n1, lane0);
+        const __m128i in0 = _mm_or_si128(_mm_cmplt_epi32(_mm_xor_si128(_mm_sub_epi32(s0, base), sign), lim), f0);
+        const __m128i in1 = _mm_or_si128(_mm_cmplt_epi32(_mm_xor_si128(_mm_sub_epi32(s1, base), sign), lim), f1);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i), _mm_or_si128(_mm_add_epi32(s0, add), f0));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i + 1), _mm_or_si128(_mm_add_epi32(s1, add), f1));
+        const int32_t t0 = vertexMap[src[i].to], t1 = vertexMap[src[i + 1].to];
+        out[i].to = t0, out[i + 1].to = t1, bits |= t0 | t1;
+        if (__builtin_expect(_mm_movemask_epi8(_mm_andnot_si128(_mm_and_si128(in0, in1), tested)) != 0, 0))
+          slow(src[i], out[i]), slow(src[i + 1], out[i + 1]);
+        // Lane 0 of each face mask spread to its UV's 64 bits: (n0[0], n0[0], n1[0], n1[0]).
+        const __m128i m = _mm_unpacklo_epi64(_mm_shuffle_epi32(n0, 0), _mm_shuffle_epi32(n1, 0));
+        const __m128i uv2 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(suv + i));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(ouv + i), _mm_andnot_si128(m, uv2));
+      }
+      toBits |= bits;
+    }
+#endif
+    for (; i < nh; ++i) {
       const He s = src[i];
       He o{s.face < 0 ? -1 : s.face + df, vertexMap[s.to], s.next + dh, s.prev + dh};
       if (__builtin_expect(!((uint32_t(s.face - r.F) < nfr || s.face < 0) && uint32_t(s.next - h0) < nh &&
-                             uint32_t(s.prev - h0) < nh), 0)) {
-        if (s.face >= 0 && uint32_t(s.face - r.F) >= nfr) o.face = faceMap[s.face];
-        if (uint32_t(s.next - h0) >= nh) o.next = mapHe(s.next);
-        if (uint32_t(s.prev - h0) >= nh) o.prev = mapHe(s.prev);
-        ok &= (o.next | o.prev) >= 0 && (s.face < 0 || o.face >= 0);
-      }
-      ok &= o.to >= 0;
+                             uint32_t(s.prev - h0) < nh), 0))
+        slow(s, o);
+      toBits |= o.to;
       out[i] = o;
       ouv[i] = s.face < 0 ? OpenMesh::Vec2f(0.f, 0.f) : suv[i];
     }
+    ok &= toBits >= 0;
     for (int32_t g = r.F; g < r.G; ++g) {
       const int32_t h = srcFHe_[g];
       ok &= (fHe_[size_t(g + df)] = h >= h0 && h < h1 ? h + dh : mapHe(h)) >= 0;

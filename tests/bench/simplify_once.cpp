@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
       rest = std::min(rest, std::chrono::duration<double, std::milli>(t1 - t0).count() - (st.setupSeconds + st.loopSeconds) * 1e3);
       replay = std::min(replay, std::chrono::duration<double, std::milli>(t2 - t1).count());
     }
-    std::printf("ms: setup %.2f loop %.2f rest %.2f replay %.2f\n", setup, loop, rest, replay);
+    std::printf("ms: setup %.3f loop %.3f rest %.3f replay %.3f\n", setup, loop, rest, replay);
   } else {
     S::simplifyMacroSurfaces(m, o, intr, &st);
   }
