@@ -77,8 +77,9 @@ TopologyHashes computeTopologyHashes(const TriMesh& om) {
     for (size_t f = 0; f < nf; ++f) {
       if (f + kAhead < nf) acc.prefetchFace(f + kAhead), __builtin_prefetch(tc + acc.faceHe(f + kAhead));
       if (fst[f].deleted()) continue;
-      int32_t h = acc.faceHe(f);
-      for (int k = 0; k < 3; ++k) th.corner(uint32_t(acc.to(h)), tc[h]), h = acc.next(h);
+      const int32_t h0 = acc.faceHe(f), h1 = acc.next(h0), h2 = acc.prev(h0);  // a triangle: no chain of loads
+      th.corner(uint32_t(acc.to(h0)), tc[h0]), th.corner(uint32_t(acc.to(h1)), tc[h1]);
+      th.corner(uint32_t(acc.to(h2)), tc[h2]);
     }
     return th.digest();
   });

@@ -704,17 +704,18 @@ class Simplifier {
       // halfedge): locking to-vertices finds them all.
       auto pass = [&](auto hash, const auto& acc) {
         for (size_t f = 0; f < nf; ++f) {
-          int32_t h = acc.faceHe(f);
+          const int32_t h0 = acc.faceHe(f);
+          const int32_t hs[3] = {h0, acc.next(h0), acc.prev(h0)};  // a triangle: no chain of next loads
           const uint8_t lockAll = macro[f] ? 0 : kLocked;
           macroFaces += macro[f] != 0;
           for (uint32_t k = 0; k < 3; ++k) {
+            const int32_t h = hs[k];
             const uint32_t v = uint32_t(acc.to(h));
             gfv[3 * f + k] = v;
             if constexpr (decltype(hash)::value) th->corner(v, itc[h]);
             uint8_t add = kHasFace | lockAll;
             if (acc.oppFace(h) < 0) add |= kLocked;
             vsp[v] |= add;
-            h = acc.next(h);
           }
         }
       };

@@ -112,7 +112,7 @@ class TriConnectivityBuilder {
 // Read access to a TriMesh's face walks through one interface, two ways (ids as ints): KernelRecords reads the
 // kernel's records as plain arrays (TriConnectivityBuilder::kernelView), KernelAccessors goes through OpenMesh's
 // accessors. faceHe(f): the face's halfedge; to(h): its to-vertex; oppFace(h): the opposite halfedge's face (< 0:
-// boundary); next(h); prefetchFace(f): requests the lines of the face's first halfedge (a walk ahead).
+// boundary); next(h), prev(h); prefetchFace(f): requests the lines of the face's first halfedge (a walk ahead).
 struct KernelRecords {
   const int32_t* he;
   const int32_t* fhe;
@@ -120,6 +120,7 @@ struct KernelRecords {
   int32_t to(int32_t h) const { return he[4 * h + 1]; }
   int32_t oppFace(int32_t h) const { return he[4 * (h ^ 1)]; }
   int32_t next(int32_t h) const { return he[4 * h + 2]; }
+  int32_t prev(int32_t h) const { return he[4 * h + 3]; }
   void prefetchFace(size_t f) const { __builtin_prefetch(he + 4 * fhe[f]); }
 };
 struct KernelAccessors {
@@ -130,6 +131,7 @@ struct KernelAccessors {
     return m.face_handle(m.opposite_halfedge_handle(TriMesh::HalfedgeHandle(h))).idx();
   }
   int32_t next(int32_t h) const { return m.next_halfedge_handle(TriMesh::HalfedgeHandle(h)).idx(); }
+  int32_t prev(int32_t h) const { return m.prev_halfedge_handle(TriMesh::HalfedgeHandle(h)).idx(); }
   void prefetchFace(size_t f) const { __builtin_prefetch(&m.halfedge(TriMesh::HalfedgeHandle(faceHe(f)))); }
 };
 // fn(KernelRecords{...}) where the kernel stores plain records and `accessors` is false, else
