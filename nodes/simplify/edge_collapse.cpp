@@ -421,6 +421,14 @@ class EdgeHeap {
     asm("" : "+r"(m03), "+r"(m47));
     return min(m03, m47);
   }
+  // The least child of node i (its children c0 = 8i + 1 .. n - 1 at most 8: one line).
+  Item minChild(uint32_t i, uint32_t c0, uint32_t n) const {
+    const Item* ch = h_.children(i);
+    if (c0 + kArity <= n) return min8(ch);  // all eight (the common case): the branch-free tournament
+    Item m = ch[0];
+    for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
+    return m;
+  }
   void up(uint32_t i) {
     const Item x = h_[i];
     while (i > 0) {
@@ -437,14 +445,7 @@ class EdgeHeap {
     for (;;) {
       const uint32_t c0 = kArity * i + 1;
       if (c0 >= n) break;
-      const Item* ch = h_.children(i);  // items c0 .. c0 + 7: one line
-      Item m;
-      if (c0 + kArity <= n) {  // all eight (the common case): a branch-free tournament on the items themselves
-        m = min8(ch);
-      } else {
-        m = ch[0];
-        for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
-      }
+      const Item m = minChild(i, c0, n);
       if (!(m < x)) break;
       const uint32_t c = pos_[uint32_t(m)];  // the item names its edge, whose slot is its position
       h_[i] = m, pos_[uint32_t(m)] = i, i = c;
@@ -460,14 +461,7 @@ class EdgeHeap {
     for (;;) {
       const uint32_t c0 = kArity * i + 1;
       if (c0 >= n) break;
-      const Item* ch = h_.children(i);
-      Item m;
-      if (c0 + kArity <= n) {
-        m = min8(ch);
-      } else {
-        m = ch[0];
-        for (uint32_t j = 1; c0 + j < n; ++j) m = min(m, ch[j]);
-      }
+      const Item m = minChild(i, c0, n);
       const uint32_t c = pos_[uint32_t(m)];
       h_[i] = m, pos_[uint32_t(m)] = i, i = c;
     }
