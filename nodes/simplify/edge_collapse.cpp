@@ -521,9 +521,9 @@ class EdgeHeap {
 // that corner's halfedge represents the edge: the tie break and the collapse direction then depend only on the face
 // list, not on how the input kernel numbered its edges (a mesh read from a file and the same mesh loaded from the
 // cache, whose edge numbering differs, give the same bytes). A collapse merges two pairs of edges and the edge
-// incident to `to` keeps its id. Vertex -> corner lists (its corners 4f + k in its faces, a pool with per-vertex capacity)
-// make one-rings of non-manifold (locked) vertices enumerable too; a corner id is the halfedge entering the
-// vertex in that face, so a walk of the one-ring reads no face's corners to find the vertex among them.
+// incident to `to` keeps its id. Vertex -> corner lists (its corners 4f + k in its faces, a pool with per-vertex
+// capacity) make one-rings of non-manifold (locked) vertices enumerable too; a corner id is the halfedge entering
+// the vertex in that face, so a walk of the one-ring reads no face's corners to find the vertex among them.
 constexpr uint32_t kNone = 0xffffffffu;
 inline uint32_t nxt(uint32_t h) { return (h & 3) == 2 ? h - 2 : h + 1; }
 inline uint32_t prv(uint32_t h) { return (h & 3) == 0 ? h + 2 : h - 1; }

@@ -119,8 +119,8 @@ struct Options {
   // must be 0: the loop is resolution-based and runs to completion).
   bool verifyTermination = false;
   // Testing aid: the priority queue finds its minimum by a linear scan of its items instead of the 8-ary heap
-  // (O(edges) per pop: small meshes only). The (rounded cost, edge id) order is a strict total order, so the result must be
-  // the very same bytes: an independent check of the heap.
+  // (O(edges) per pop: small meshes only). The (rounded cost, edge id) order is a strict total order, so the result
+  // must be the very same bytes: an independent check of the heap.
   bool linearQueue = false;
   // Testing aid: copy the untouched components of a canonical input (see simplifyMacroSurfaces) even where the
   // cost heuristic would rebuild them (a closed mesh, most of a mesh touched). Same output either way.
