@@ -363,7 +363,6 @@ class EdgeHeap {
   }
   // Whether e (in the heap) is queued at the key cost k rounds to.
   bool hasKey(uint32_t e, double k) const { return h_[pos_[e]] == item(k, e); }
-  bool contains(uint32_t e) const { return pos_[e] != kAbsent; }
   void prefetch(uint32_t e) const { __builtin_prefetch(&pos_[e]); }
   // The item of e (after prefetch(e) had time to land): set(e) then does not wait on it.
   void prefetchItem(uint32_t e) const {
