@@ -53,17 +53,12 @@ TopologyHasher::TopologyHasher(size_t vertexCount, const OpenMesh::Vec3d* positi
   u_.add(uint64_t(faceCount));
 }
 
-// Chunks: XXH3 streaming gives the same digest as one addRaw of the whole corner array.
-void TopologyHasher::flush() {
-  g_.addRaw(idx_, n_ * sizeof(uint32_t));
-  u_.addRaw(uv_, n_ * sizeof(OpenMesh::Vec2f));
-  n_ = 0;
+void TopologyHasher::corners(const uint32_t* idx, const OpenMesh::Vec2f* uv, size_t n) {
+  g_.addRaw(idx, n * sizeof(uint32_t));
+  u_.addRaw(uv, n * sizeof(OpenMesh::Vec2f));
 }
 
-TopologyHashes TopologyHasher::digest() {
-  if (n_) flush();
-  return {g_.digest(), u_.digest()};
-}
+TopologyHashes TopologyHasher::digest() const { return {g_.digest(), u_.digest()}; }
 
 namespace {
 TopologyHashes computeTopologyHashes(const TriMesh& om) {
@@ -71,15 +66,28 @@ TopologyHashes computeTopologyHashes(const TriMesh& om) {
   const OpenMesh::Vec2f* tc = om.htexcoords2D();
   const auto* fst = om.property(om.face_status_pph()).data_vector().data();
   const size_t nf = om.n_faces();
+  // The corners are gathered into local arrays and hashed a block of faces at a time. A call per corner (into a
+  // buffer in the hasher) stored and reloaded its counter at every corner, as the hasher's address escapes: the
+  // walk took 0.056 ms on oak_medium, 0.043 so.
   constexpr size_t kAhead = 16;  // the first halfedge (and its UV) of the face kAhead ahead is requested now
-  // The kernel's records as plain arrays where it stores them so (cold replay on oak_medium 0.134 -> 0.124 ms).
+  constexpr size_t kBlock = 1024;  // faces
+  uint32_t idx[3 * kBlock];
+  OpenMesh::Vec2f uv[3 * kBlock];
   return visitKernel(om, false, [&](const auto& acc) {
-    for (size_t f = 0; f < nf; ++f) {
-      if (f + kAhead < nf) acc.prefetchFace(f + kAhead), __builtin_prefetch(tc + acc.faceHe(f + kAhead));
-      if (fst[f].deleted()) continue;
-      const int32_t h0 = acc.faceHe(f), h1 = acc.next(h0), h2 = acc.prev(h0);  // a triangle: no chain of loads
-      th.corner(uint32_t(acc.to(h0)), tc[h0]), th.corner(uint32_t(acc.to(h1)), tc[h1]);
-      th.corner(uint32_t(acc.to(h2)), tc[h2]);
+    for (size_t b = 0; b < nf; b += kBlock) {
+      const size_t e = std::min(nf, b + kBlock);
+      size_t n = 0;
+      for (size_t f = b; f < e; ++f) {
+        if (f + kAhead < nf) acc.prefetchFace(f + kAhead), __builtin_prefetch(tc + acc.faceHe(f + kAhead));
+        if (fst[f].deleted()) continue;
+        // A triangle: no chain of next loads; the last corner is the first halfedge's from-vertex, in the same
+        // edge record.
+        const int32_t h0 = acc.faceHe(f), h1 = acc.next(h0), h2 = acc.prev(h0);
+        idx[n] = uint32_t(acc.to(h0)), idx[n + 1] = uint32_t(acc.to(h1)), idx[n + 2] = uint32_t(acc.from(h0));
+        uv[n] = tc[h0], uv[n + 1] = tc[h1], uv[n + 2] = tc[h2];
+        n += 3;
+      }
+      th.corners(idx, uv, n);
     }
     return th.digest();
   });
@@ -330,8 +338,9 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
   // add_face would refuse (OpenMesh itself asserts on a corrupt face list: found by fuzz_cache_entry).
   TriConnectivityBuilder b(nv, nf);
   std::vector<OpenMesh::Vec2f> uvs(3 * nf);
+  std::vector<uint32_t> corners(3 * nf);
   for (uint64_t i = 0; i < nf; ++i) {
-    uint32_t idx[3];
+    uint32_t* idx = &corners[3 * i];
     OpenMesh::Vec2f* uv = &uvs[3 * i];
     for (int k = 0; k < 3; ++k) {
       idx[k] = r.u32();
@@ -347,8 +356,8 @@ std::shared_ptr<const Mesh> deserializeMesh(ByteReader& r) {
     mat[i] = r.pod<int32_t>();
     mac[i] = r.u8();
     src[i] = r.pod<int32_t>();
-    for (int k = 0; k < 3; ++k) th.corner(idx[k], uv[k]);
   }
+  th.corners(corners.data(), uvs.data(), 3 * nf);
   b.writeTo(om);
   // Per-corner UVs: the face's halfedge points to its first stored corner (faceHalfedge: the second vertex of
   // addFace), then the next two.

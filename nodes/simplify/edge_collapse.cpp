@@ -695,21 +695,28 @@ class Simplifier {
       // acc: KernelRecords or KernelAccessors (connectivity.hpp). A vertex with a boundary halfedge is the
       // to-vertex of an interior one whose opposite is on the boundary (the opposite of its outgoing boundary
       // halfedge): locking to-vertices finds them all.
+      // Hashing: the corner UVs of a block of faces are gathered, then hashed with the block's gfv.
+      constexpr size_t kBlock = 1024;
+      OpenMesh::Vec2f uvb[3 * kBlock];
       auto pass = [&](auto hash, const auto& acc) {
-        for (size_t f = 0; f < nf; ++f) {
-          const int32_t h0 = acc.faceHe(f);
-          const int32_t hs[3] = {h0, acc.next(h0), acc.prev(h0)};  // a triangle: no chain of next loads
-          const uint8_t lockAll = macro[f] ? 0 : kLocked;
-          macroFaces += macro[f] != 0;
-          for (uint32_t k = 0; k < 3; ++k) {
-            const int32_t h = hs[k];
-            const uint32_t v = uint32_t(acc.to(h));
-            gfv[3 * f + k] = v;
-            if constexpr (decltype(hash)::value) th->corner(v, itc[h]);
-            uint8_t add = kHasFace | lockAll;
-            if (acc.oppFace(h) < 0) add |= kLocked;
-            vsp[v] |= add;
+        for (size_t b = 0; b < nf; b += kBlock) {
+          const size_t e = std::min(nf, b + kBlock);
+          for (size_t f = b; f < e; ++f) {
+            const int32_t h0 = acc.faceHe(f);
+            const int32_t hs[3] = {h0, acc.next(h0), acc.prev(h0)};  // a triangle: no chain of next loads
+            const uint8_t lockAll = macro[f] ? 0 : kLocked;
+            macroFaces += macro[f] != 0;
+            for (uint32_t k = 0; k < 3; ++k) {
+              const int32_t h = hs[k];
+              const uint32_t v = uint32_t(acc.to(h));
+              gfv[3 * f + k] = v;
+              if constexpr (decltype(hash)::value) uvb[3 * (f - b) + k] = itc[h];
+              uint8_t add = kHasFace | lockAll;
+              if (acc.oppFace(h) < 0) add |= kLocked;
+              vsp[v] |= add;
+            }
           }
+          if constexpr (decltype(hash)::value) th->corners(gfv + 3 * b, uvb, 3 * (e - b));
         }
       };
       visitKernel(iom_, opt_.kernelAccessors, [&](const auto& acc) {

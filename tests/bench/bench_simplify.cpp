@@ -45,6 +45,11 @@ long minorFaults() {
   return ru.ru_minflt;
 }
 
+// Wall-clock seconds (steady_clock: read from the vDSO, no system call).
+double wallSeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 // Thread CPU time in seconds (the machine may be shared: wall time would mostly measure the others).
 double cpuSeconds() {
   timespec ts;
@@ -181,7 +186,8 @@ void BM_Simplify(benchmark::State& state) {
 // full simplification (the Simplify node: simplify + replay over its own input, replayPrefilterOnInput) timed in
 // the same run. replay_ms / speedup: the input's topology hashes are memoized (computed once per topology: a mesh
 // loaded from the cache has them from deserialization; meshes that only change attributes share them).
-// replay_cold_ms / speedup_cold: the input check hashes the input's topology first.
+// replay_cold_ms / speedup_cold: the input check hashes the input's topology first. *_wall: the same timed by the
+// wall clock.
 void BM_Replay(benchmark::State& state) {
   const int which = int(state.range(0));
   const bool classified = state.range(1) != 0;
@@ -192,17 +198,19 @@ void BM_Replay(benchmark::State& state) {
   Interrupter intr;
   S::Options o;
   o.resolution = c->r;
-  double full = 1e30;
+  double full = 1e30, fullWall = 1e30;
   std::shared_ptr<CollapseRecord> rec;
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < 6; ++i) {
     const Mesh in = unhashedCopy(*c->mesh);  // unhashed input: the simplification pays its hashing
-    const double t0 = cpuSeconds();
+    const bool wall = i >= 3;
+    const double t0 = wall ? wallSeconds() : cpuSeconds();
     rec = S::simplifyMacroSurfaces(in, o, intr);
     auto out = S::replayPrefilterOnInput(*rec, in, intr);  // the Simplify node's work
     benchmark::DoNotOptimize(out.get());
-    full = std::min(full, cpuSeconds() - t0);
+    if (wall) fullWall = std::min(fullWall, wallSeconds() - t0);
+    else full = std::min(full, cpuSeconds() - t0);
   }
-  double best = 1e30, cold = 1e30;
+  double best = 1e30, cold = 1e30, coldWall = 1e30, hashT = 1e30;
   long faults = 0;
   for (auto _ : state) {
     const long f0 = minorFaults();
@@ -217,6 +225,16 @@ void BM_Replay(benchmark::State& state) {
     out = S::replayPrefilter(*rec, fresh, intr);
     benchmark::DoNotOptimize(out.get());
     cold = std::min(cold, cpuSeconds() - t0);
+    const Mesh fresh2 = unhashedCopy(*c->mesh);
+    t0 = cpuSeconds();
+    benchmark::DoNotOptimize(fresh2.topologyHashes());
+    hashT = std::min(hashT, cpuSeconds() - t0);
+    out.reset();
+    const Mesh fresh3 = unhashedCopy(*c->mesh);
+    t0 = wallSeconds();
+    out = S::replayPrefilter(*rec, fresh3, intr);
+    benchmark::DoNotOptimize(out.get());
+    coldWall = std::min(coldWall, wallSeconds() - t0);
   }
   state.counters["collapses"] = double(rec->ops.size());
   state.counters["full_ms"] = full * 1e3;
@@ -229,7 +247,15 @@ void BM_Replay(benchmark::State& state) {
   // 53 faults, 4.3 ms (see README).
   state.counters["replay_faults"] = double(faults) / double(state.iterations());
   state.counters["replay_cold_ms"] = cold * 1e3;
+  // The cold replay's input check alone: the topology hash walk over an unhashed copy.
+  state.counters["hash_ms"] = hashT * 1e3;
   state.counters["speedup_cold"] = full / cold;
+  // The same two, timed by the wall clock (best of the iterations): cpuSeconds() is a system call, after which
+  // the VMs here take ~13 us longer over the ~2 MB of oak_medium's topology (tests/bench/simplify_once.cpp
+  // measures it); steady_clock reads the vDSO.
+  state.counters["full_wall_ms"] = fullWall * 1e3;
+  state.counters["replay_cold_wall_ms"] = coldWall * 1e3;
+  state.counters["speedup_cold_wall"] = fullWall / coldWall;
 }
 
 // Replay vs full simplification on every level of a LoD chain: level k simplifies the previous

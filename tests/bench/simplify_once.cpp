@@ -8,12 +8,15 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <unistd.h>
+#include <sys/syscall.h>
 
 #include "io/ReadMesh.hpp"
 #include "simplify/edge_collapse.hpp"
 
 using namespace lodgraph;
 namespace S = lodgraph::simplify;
+volatile uint64_t benchmarkSink;
 
 int main(int argc, char** argv) {
   if (argc != 4 && argc != 5) {
@@ -46,6 +49,29 @@ int main(int argc, char** argv) {
       replay = std::min(replay, std::chrono::duration<double, std::milli>(t2 - t1).count());
     }
     std::printf("ms: setup %.3f loop %.3f rest %.3f replay %.3f\n", setup, loop, rest, replay);
+    // The replay over an input nobody hashed (BM_Replay's replay_cold_ms), its input check's hash walk alone, and
+    // that walk right after a system call. On the VMs here a system call costs the next pass over the mesh's ~2 MB
+    // ~13 us on oak_medium (0.043 -> 0.056 ms): BM_Replay's clock (CLOCK_THREAD_CPUTIME_ID) is one, this wall
+    // clock (vDSO) is not.
+    auto rec = S::simplifyMacroSurfaces(m, o, intr);
+    double hash = 1e30, hashSys = 1e30, cold = 1e30;
+    auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+    for (int i = 0, n = std::atoi(argv[4]); i < n; ++i) {
+      for (int sys = 0; sys < 2; ++sys) {
+        Mesh a = m;
+        a.unshareTopology();
+        if (sys) syscall(SYS_getppid);
+        const auto t0 = std::chrono::steady_clock::now();
+        benchmarkSink = benchmarkSink + a.topologyHashes().geometry.lo;
+        (sys ? hashSys : hash) = std::min(sys ? hashSys : hash, ms(t0, std::chrono::steady_clock::now()));
+      }
+      Mesh b = m;
+      b.unshareTopology();
+      const auto t0 = std::chrono::steady_clock::now();
+      auto out = S::replayPrefilter(*rec, b, intr);
+      cold = std::min(cold, ms(t0, std::chrono::steady_clock::now()));
+    }
+    std::printf("cold ms: replay %.4f hash %.4f (after a system call %.4f)\n", cold, hash, hashSys);
   } else {
     S::simplifyMacroSurfaces(m, o, intr, &st);
   }

@@ -185,6 +185,39 @@ TEST(Data, MeshCopySharesTopologyUntilEdited) {
   EXPECT_TRUE(a.sharesTopologyWith(b));
 }
 
+// The hash walk over a mesh of several of its blocks of faces (1024), the last one partial, with distinct corner
+// UVs: equal to the definition, also with deleted faces in the first and last blocks and at a block's edge (the
+// walk skips them), and after a cache round trip.
+TEST(Data, MeshTopologyHashesOverBlocksAndDeletedFaces) {
+  Mesh m;
+  const int n = 30;  // 30 x 30 quads: 1,800 triangles
+  std::vector<TriMesh::VertexHandle> v;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) v.push_back(m.editOm().add_vertex({double(i), double(j), 0.01 * ((i * 7 + j * 3) % 5)}));
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      auto at = [&](int a, int b) { return v[size_t(b * (n + 1) + a)]; };
+      m.addTriangle(at(i, j), at(i + 1, j), at(i + 1, j + 1));
+      m.addTriangle(at(i, j), at(i + 1, j + 1), at(i, j + 1));
+    }
+  ASSERT_EQ(m.faceCount(), 1800u);
+  int k = 0;
+  for (auto f : m.om().faces())
+    for (auto h : m.om().fh_range(f)) m.editOm().set_texcoord2D(h, {float(k++) * 1e-3f, float(f.idx() % 17)});
+  const TopologyHashes all = m.topologyHashes();
+  EXPECT_EQ(all, hashesByDefinition(m.om()));
+  ByteWriter w;
+  serializeMesh(m, w);
+  ByteReader r(w.bytes());
+  EXPECT_EQ(deserializeMesh(r)->topologyHashes(), all);
+  Mesh holes = m;
+  for (int f : {0, 5, 1023, 1024, 1799}) holes.editOm().delete_face(TriMesh::FaceHandle(f), false);
+  const TopologyHashes h = holes.topologyHashes();
+  EXPECT_EQ(h, hashesByDefinition(holes.om()));
+  EXPECT_NE(h.geometry, all.geometry);
+  EXPECT_NE(h.uv, all.uv);
+}
+
 // The memoized hashes equal the definition, follow edits (editOm drops them) and come out of deserializeMesh
 // equal to a recomputation; geometry and UVs are hashed apart.
 TEST(Data, MeshTopologyHashesMemoizedAndCorrect) {

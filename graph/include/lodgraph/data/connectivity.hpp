@@ -118,6 +118,7 @@ struct KernelRecords {
   const int32_t* fhe;
   int32_t faceHe(size_t f) const { return fhe[f]; }
   int32_t to(int32_t h) const { return he[4 * h + 1]; }
+  int32_t from(int32_t h) const { return he[4 * (h ^ 1) + 1]; }  // the opposite's to-vertex: the same edge record
   int32_t oppFace(int32_t h) const { return he[4 * (h ^ 1)]; }
   int32_t next(int32_t h) const { return he[4 * h + 2]; }
   int32_t prev(int32_t h) const { return he[4 * h + 3]; }
@@ -127,6 +128,7 @@ struct KernelAccessors {
   const TriMesh& m;
   int32_t faceHe(size_t f) const { return m.halfedge_handle(TriMesh::FaceHandle(int(f))).idx(); }
   int32_t to(int32_t h) const { return m.to_vertex_handle(TriMesh::HalfedgeHandle(h)).idx(); }
+  int32_t from(int32_t h) const { return m.from_vertex_handle(TriMesh::HalfedgeHandle(h)).idx(); }
   int32_t oppFace(int32_t h) const {
     return m.face_handle(m.opposite_halfedge_handle(TriMesh::HalfedgeHandle(h))).idx();
   }

@@ -116,25 +116,19 @@ struct TopologyHashes {
   Hash128 uv;        // face count, then the per-corner UVs of the non-deleted faces in corner order
   bool operator==(const TopologyHashes&) const = default;
 };
-// TopologyHashes, streamed: the vertex count, positions and face count first, then corner() for every corner of
-// every non-deleted face in face order, corner order from the face's halfedge. The one implementation of the
-// definition (Mesh::topologyHashes, deserializeMesh and the Simplifier's corner pass use it).
+// TopologyHashes, streamed: the vertex count, positions and face count first, then the corners of every
+// non-deleted face in face order, corner order from the face's halfedge, given in blocks of any size (XXH3
+// streams: the digest does not depend on the split). The one implementation of the definition
+// (Mesh::topologyHashes, deserializeMesh and the Simplifier's corner pass use it).
 class TopologyHasher {
  public:
   TopologyHasher(size_t vertexCount, const OpenMesh::Vec3d* positions, size_t faceCount);
-  void corner(uint32_t toVertex, const OpenMesh::Vec2f& uv) {
-    idx_[n_] = toVertex, uv_[n_] = uv;
-    if (++n_ == kChunk) flush();
-  }
-  TopologyHashes digest();
+  // The next n corners: corner i's to-vertex idx[i] and UV uv[i].
+  void corners(const uint32_t* idx, const OpenMesh::Vec2f* uv, size_t n);
+  TopologyHashes digest() const;
 
  private:
-  static constexpr size_t kChunk = 3 * 1024;
-  void flush();
   Hasher g_, u_;
-  uint32_t idx_[kChunk];
-  OpenMesh::Vec2f uv_[kChunk];
-  size_t n_ = 0;
 };
 
 namespace detail {
