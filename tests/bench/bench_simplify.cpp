@@ -212,6 +212,14 @@ void BM_Replay(benchmark::State& state) {
   }
   double best = 1e30, cold = 1e30, coldWall = 1e30, hashT = 1e30;
   long faults = 0;
+  // One replay over a fresh unhashed copy of the input (its check hashes the topology first), timed by `now`.
+  auto coldReplay = [&](double (*now)()) {
+    const Mesh fresh = unhashedCopy(*c->mesh);
+    const double t0 = now();
+    auto out = S::replayPrefilter(*rec, fresh, intr);
+    benchmark::DoNotOptimize(out.get());
+    return now() - t0;
+  };
   for (auto _ : state) {
     const long f0 = minorFaults();
     double t0 = cpuSeconds();
@@ -220,21 +228,12 @@ void BM_Replay(benchmark::State& state) {
     best = std::min(best, cpuSeconds() - t0);
     faults += minorFaults() - f0;
     out.reset();
+    cold = std::min(cold, coldReplay(cpuSeconds));
     const Mesh fresh = unhashedCopy(*c->mesh);
     t0 = cpuSeconds();
-    out = S::replayPrefilter(*rec, fresh, intr);
-    benchmark::DoNotOptimize(out.get());
-    cold = std::min(cold, cpuSeconds() - t0);
-    const Mesh fresh2 = unhashedCopy(*c->mesh);
-    t0 = cpuSeconds();
-    benchmark::DoNotOptimize(fresh2.topologyHashes());
+    benchmark::DoNotOptimize(fresh.topologyHashes());
     hashT = std::min(hashT, cpuSeconds() - t0);
-    out.reset();
-    const Mesh fresh3 = unhashedCopy(*c->mesh);
-    t0 = wallSeconds();
-    out = S::replayPrefilter(*rec, fresh3, intr);
-    benchmark::DoNotOptimize(out.get());
-    coldWall = std::min(coldWall, wallSeconds() - t0);
+    coldWall = std::min(coldWall, coldReplay(wallSeconds));
   }
   state.counters["collapses"] = double(rec->ops.size());
   state.counters["full_ms"] = full * 1e3;
