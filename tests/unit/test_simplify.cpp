@@ -1211,6 +1211,16 @@ TEST(Simplify, MemoizesInputHashesAndSkipsHashingWhenMemoized) {
   wrong.geometry = Hash128{};
   lied.memoizeTopologyHashes(wrong);
   EXPECT_EQ(S::simplifyMacroSurfaces(lied, o, intr)->inGeometry, Hash128{});
+  // A face count that is not a multiple of the corner pass's block (1,024 faces): 1,280, with distinct UVs.
+  Mesh odd = makeSphere(3, 0.01, 20);
+  ASSERT_EQ(odd.faceCount(), 1280u);
+  for (auto h : odd.om().halfedges()) odd.editOm().set_texcoord2D(h, {float(h.idx()) * 1e-3f, 0.5f});
+  S::simplifyMacroSurfaces(odd, o, intr);
+  TopologyHashes oddMemo;
+  ASSERT_TRUE(odd.memoizedTopologyHashes(&oddMemo));
+  Mesh oddFresh = odd;
+  oddFresh.editOm();
+  EXPECT_EQ(oddMemo, oddFresh.topologyHashes());
 }
 
 // The replay's output shares the record geometry's topology (no copy) when the attributed mesh has the
