@@ -63,7 +63,8 @@ int main(int argc, char** argv) {
         if (sys) syscall(SYS_getppid);
         const auto t0 = std::chrono::steady_clock::now();
         benchmarkSink = benchmarkSink + a.topologyHashes().geometry.lo;
-        (sys ? hashSys : hash) = std::min(sys ? hashSys : hash, ms(t0, std::chrono::steady_clock::now()));
+        double& best = sys ? hashSys : hash;
+        best = std::min(best, ms(t0, std::chrono::steady_clock::now()));
       }
       Mesh b = m;
       b.unshareTopology();
