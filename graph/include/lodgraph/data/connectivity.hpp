@@ -111,8 +111,9 @@ class TriConnectivityBuilder {
 
 // Read access to a TriMesh's face walks through one interface, two ways (ids as ints): KernelRecords reads the
 // kernel's records as plain arrays (TriConnectivityBuilder::kernelView), KernelAccessors goes through OpenMesh's
-// accessors. faceHe(f): the face's halfedge; to(h): its to-vertex; oppFace(h): the opposite halfedge's face (< 0:
-// boundary); next(h), prev(h); prefetchFace(f): requests the lines of the face's first halfedge (a walk ahead).
+// accessors. faceHe(f): the face's halfedge; to(h), from(h): its to- and from-vertex; oppFace(h): the opposite
+// halfedge's face (< 0: boundary); next(h), prev(h); prefetchFace(f): requests the lines of the face's first
+// halfedge (a walk ahead).
 struct KernelRecords {
   const int32_t* he;
   const int32_t* fhe;
